@@ -1,0 +1,376 @@
+//! The actuator model of paper section II: servo (1), drum radius (2), clockspring,
+//! and the end-effector force (4)/(5).
+
+use crate::effects::*;
+use crate::error::{finite, non_negative, positive, PhysicsError};
+use serde::{Deserialize, Serialize};
+
+/// Velocity scale [rad/s] of the smoothed sign used for dry friction: `tanh(θ̇/ε)`.
+/// Keeps a resting drum from chattering between ±c_s.
+pub const FRICTION_SMOOTHING: f64 = 2e-3;
+
+/// The nominal actuator parameters: what a lab knows about its winch.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorParams {
+    /// Clockspring stiffness at the reference radius `k_θ,r` [N/rad].
+    pub k_theta_r: f64,
+    /// Clockspring equilibrium offset `θ0` [rad].
+    pub theta_0: f64,
+    /// Servo delay `τ_cs` of eq. (1) [s].
+    pub tau_cs: f64,
+    /// Drum radius at initialisation `r0` [m].
+    pub r0: f64,
+}
+
+impl ActuatorParams {
+    /// The paper's rig: `r0` = 60 mm, `k_θ,r` = 8.235 N/rad (Remark 1: 0.056 N =
+    /// 5 ms · 1.36 rad/s · k), `τ_cs` = 6.2 ms (Table 3), `θ0` = 0.3 rad.
+    pub fn paper() -> Self {
+        ActuatorParams {
+            k_theta_r: 8.235,
+            theta_0: 0.30,
+            tau_cs: 0.0062,
+            r0: 0.06,
+        }
+    }
+
+    /// Checks every parameter.
+    pub fn validate(&self) -> Result<(), PhysicsError> {
+        positive("actuator.k_theta_r", self.k_theta_r)?;
+        finite("actuator.theta_0", self.theta_0)?;
+        non_negative("actuator.tau_cs", self.tau_cs)?;
+        positive("actuator.r0", self.r0)
+    }
+}
+
+/// A winch actuator: nominal parameters and the effects switched on. This is also the
+/// model-file form (`[actuator]`, `[effects.<id>]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorModel {
+    /// Nominal parameters.
+    pub actuator: ActuatorParams,
+    /// Effects switched on.
+    #[serde(default)]
+    pub effects: Effects,
+}
+
+/// The drum and spring-end state that enters the force model.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DrumState {
+    /// Spring end on the motor side (θs after any backlash) [rad].
+    pub theta_spring: f64,
+    /// Drum angle θw [rad].
+    pub theta_w: f64,
+    /// Drum speed θ̇w [rad/s].
+    pub theta_w_dot: f64,
+}
+
+/// The force of eq. (5) split as `f = base + inertia_gain·θ̈w`, so that a rig can solve
+/// the drum inertia together with its own dynamics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ForceSplit {
+    /// All of `f` but the inertia term [N].
+    pub base: f64,
+    /// `∂f/∂θ̈w = −(r0/r)·I_w,r` [N·s²/rad].
+    pub inertia_gain: f64,
+}
+
+impl ActuatorModel {
+    /// The paper's actuator with every effect at the size the paper reports (Table 4,
+    /// section II): Coulomb friction 0.03 N, viscous damping, inertia 0.006 N·s²/rad,
+    /// angle-dependent moment (−0.02, −0.1) N, cable winding, radius uncertainty,
+    /// spring creep and a small lumped disturbance.
+    pub fn paper() -> Self {
+        ActuatorModel {
+            actuator: ActuatorParams::paper(),
+            effects: Effects {
+                coulomb_friction: Some(CoulombFriction { c_s: 0.03 }),
+                viscous_damping: Some(ViscousDamping { c_w: 0.02 }),
+                drum_inertia: Some(DrumInertia { inertia: 0.006 }),
+                angle_dependent_moment: Some(AngleDependentMoment {
+                    b_sin: -0.02,
+                    b_cos: -0.1,
+                }),
+                winding_radius: Some(WindingRadius { k_r: 3.2e-6 }),
+                radius_uncertainty: Some(RadiusUncertainty {
+                    per_newton: 2e-6,
+                    settling_amplitude: 0.0,
+                    settling_phase: 0.0,
+                }),
+                spring_creep: Some(SpringCreep {
+                    k_rate: -2e-6,
+                    theta_0_rate: 1e-6,
+                }),
+                lumped_disturbance: Some(LumpedDisturbance {
+                    std: 0.004,
+                    correlation_time: 0.3,
+                }),
+                ..Effects::default()
+            },
+        }
+    }
+
+    /// The nominal model only: no effect switched on.
+    pub fn nominal(actuator: ActuatorParams) -> Self {
+        ActuatorModel {
+            actuator,
+            effects: Effects::default(),
+        }
+    }
+
+    /// Checks the nominal parameters and every effect's.
+    pub fn validate(&self) -> Result<(), PhysicsError> {
+        self.actuator.validate()?;
+        let e = &self.effects;
+        if let Some(x) = e.coulomb_friction {
+            non_negative("effects.coulomb_friction.c_s", x.c_s)?;
+        }
+        if let Some(x) = e.viscous_damping {
+            non_negative("effects.viscous_damping.c_w", x.c_w)?;
+        }
+        if let Some(x) = e.drum_inertia {
+            non_negative("effects.drum_inertia.inertia", x.inertia)?;
+        }
+        if let Some(x) = e.angle_dependent_moment {
+            finite("effects.angle_dependent_moment.b_sin", x.b_sin)?;
+            finite("effects.angle_dependent_moment.b_cos", x.b_cos)?;
+        }
+        if let Some(x) = e.servo_delay {
+            non_negative("effects.servo_delay.tau", x.tau)?;
+        }
+        if let Some(x) = e.stiffness_change {
+            positive("effects.stiffness_change.k_theta_r", x.k_theta_r)?;
+            non_negative("effects.stiffness_change.at", x.at)?;
+            non_negative("effects.stiffness_change.ramp", x.ramp)?;
+        }
+        if let Some(x) = e.spring_offset_change {
+            finite("effects.spring_offset_change.theta_0", x.theta_0)?;
+            non_negative("effects.spring_offset_change.at", x.at)?;
+            non_negative("effects.spring_offset_change.ramp", x.ramp)?;
+        }
+        if let Some(x) = e.spring_nonlinearity {
+            finite("effects.spring_nonlinearity.k2", x.k2)?;
+        }
+        if let Some(x) = e.winding_radius {
+            finite("effects.winding_radius.k_r", x.k_r)?;
+        }
+        if let Some(x) = e.backlash {
+            non_negative("effects.backlash.b", x.b)?;
+        }
+        if let Some(x) = e.force_sensor_bias {
+            finite("effects.force_sensor_bias.b0", x.b0)?;
+        }
+        if let Some(x) = e.servo_dynamics {
+            positive("effects.servo_dynamics.omega", x.omega)?;
+            positive("effects.servo_dynamics.zeta", x.zeta)?;
+        }
+        if let Some(x) = e.radius_uncertainty {
+            finite("effects.radius_uncertainty.per_newton", x.per_newton)?;
+            finite(
+                "effects.radius_uncertainty.settling_amplitude",
+                x.settling_amplitude,
+            )?;
+            finite(
+                "effects.radius_uncertainty.settling_phase",
+                x.settling_phase,
+            )?;
+        }
+        if let Some(x) = e.spring_creep {
+            finite("effects.spring_creep.k_rate", x.k_rate)?;
+            finite("effects.spring_creep.theta_0_rate", x.theta_0_rate)?;
+        }
+        if let Some(x) = e.lumped_disturbance {
+            non_negative("effects.lumped_disturbance.std", x.std)?;
+            positive(
+                "effects.lumped_disturbance.correlation_time",
+                x.correlation_time,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The true servo delay `τ_cs` of eq. (1): the [`ServoDelay`] effect if on, else nominal.
+    pub fn servo_delay(&self) -> f64 {
+        self.effects
+            .servo_delay
+            .map_or(self.actuator.tau_cs, |d| d.tau)
+    }
+
+    /// The winding slope `k_r` of eq. (2), 0 when the effect is off.
+    pub fn k_r(&self) -> f64 {
+        self.effects.winding_radius.map_or(0.0, |w| w.k_r)
+    }
+
+    /// Clockspring stiffness `k_θ,r` at time `t`: nominal, any [`StiffnessChange`], and
+    /// [`SpringCreep`].
+    pub fn k_theta_r_at(&self, t: f64) -> f64 {
+        let mut k = self.actuator.k_theta_r;
+        if let Some(c) = self.effects.stiffness_change {
+            k += (c.k_theta_r - k) * ramp(t, c.at, c.ramp);
+        }
+        if let Some(c) = self.effects.spring_creep {
+            k *= 1.0 + c.k_rate * t;
+        }
+        k
+    }
+
+    /// Clockspring offset `θ0` at time `t`: nominal, any [`SpringOffsetChange`], and
+    /// [`SpringCreep`].
+    pub fn theta_0_at(&self, t: f64) -> f64 {
+        let mut th = self.actuator.theta_0;
+        if let Some(c) = self.effects.spring_offset_change {
+            th += (c.theta_0 - th) * ramp(t, c.at, c.ramp);
+        }
+        if let Some(c) = self.effects.spring_creep {
+            th += c.theta_0_rate * t;
+        }
+        th
+    }
+
+    /// Paper eq. (2): effective radius `r = r0 + k_r·θw + δ_f + δ_s`, with the
+    /// force-dependent `δ_f` evaluated at the force `f`.
+    pub fn radius(&self, theta_w: f64, f: f64) -> f64 {
+        let a = &self.actuator;
+        let mut r = a.r0 + self.k_r() * theta_w;
+        if let Some(u) = self.effects.radius_uncertainty {
+            r += -u.per_newton * f + u.settling_amplitude * (theta_w + u.settling_phase).sin();
+        }
+        r
+    }
+
+    /// Paper eq. (4)/(5), split into the part without inertia and the inertia gain.
+    ///
+    /// `f = (r0/r)·[k_θ,r·θ̃ + k2·θ̃² + f2(θw) − I_w,r·θ̈w − c_w,r·θ̇w − c_s,r·sgn(θ̇w) + f4]`
+    /// with `θ̃ = θ_spring − θw − θ0`; `f_prev` is the force of the previous instant
+    /// (for the force-dependent radius), `f4` the lumped disturbance.
+    pub fn force_split(&self, t: f64, q: &DrumState, f_prev: f64, f4: f64) -> ForceSplit {
+        let e = &self.effects;
+        let r = self.radius(q.theta_w, f_prev);
+        let scale = self.actuator.r0 / r;
+        let theta_tilde = q.theta_spring - q.theta_w - self.theta_0_at(t);
+        let mut m = self.k_theta_r_at(t) * theta_tilde + f4;
+        if let Some(n) = e.spring_nonlinearity {
+            m += n.k2 * theta_tilde * theta_tilde;
+        }
+        if let Some(a) = e.angle_dependent_moment {
+            m += a.b_sin * q.theta_w.sin() + a.b_cos * q.theta_w.cos();
+        }
+        if let Some(c) = e.viscous_damping {
+            m -= c.c_w * q.theta_w_dot;
+        }
+        if let Some(c) = e.coulomb_friction {
+            m -= c.c_s * (q.theta_w_dot / FRICTION_SMOOTHING).tanh();
+        }
+        let inertia = e.drum_inertia.map_or(0.0, |i| i.inertia);
+        ForceSplit {
+            base: scale * m,
+            inertia_gain: -scale * inertia,
+        }
+    }
+
+    /// Paper eq. (5): the end-effector force at drum acceleration `theta_w_ddot`.
+    pub fn force(&self, t: f64, q: &DrumState, theta_w_ddot: f64, f_prev: f64, f4: f64) -> f64 {
+        let s = self.force_split(t, q, f_prev, f4);
+        s.base + s.inertia_gain * theta_w_ddot
+    }
+}
+
+/// 0 before `at`, 1 after `at + ramp`, linear between.
+fn ramp(t: f64, at: f64, ramp: f64) -> f64 {
+    if t < at {
+        0.0
+    } else if ramp <= 0.0 || t >= at + ramp {
+        1.0
+    } else {
+        (t - at) / ramp
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn still(theta_spring: f64, theta_w: f64) -> DrumState {
+        DrumState {
+            theta_spring,
+            theta_w,
+            theta_w_dot: 0.0,
+        }
+    }
+
+    #[test]
+    fn nominal_force_is_linear_spring() {
+        let m = ActuatorModel::nominal(ActuatorParams::paper());
+        // θ̃ = 1.5 − 0.2 − 0.3 = 1.0 rad → f = 8.235 N
+        let f = m.force(0.0, &still(1.5, 0.2), 0.0, 8.0, 0.0);
+        assert!((f - 8.235).abs() < 1e-12);
+    }
+
+    #[test]
+    fn effects_enter_with_paper_signs() {
+        let mut m = ActuatorModel::nominal(ActuatorParams::paper());
+        m.effects.coulomb_friction = Some(CoulombFriction { c_s: 0.03 });
+        m.effects.viscous_damping = Some(ViscousDamping { c_w: 0.02 });
+        m.effects.drum_inertia = Some(DrumInertia { inertia: 0.006 });
+        m.effects.angle_dependent_moment = Some(AngleDependentMoment {
+            b_sin: -0.02,
+            b_cos: -0.1,
+        });
+        let q = DrumState {
+            theta_spring: 1.5,
+            theta_w: 0.2,
+            theta_w_dot: 1.0,
+        };
+        let f = m.force(0.0, &q, 2.0, 8.0, 0.0);
+        let expect = 8.235 - 0.006 * 2.0 - 0.02 * 1.0 - 0.03 * (1.0f64 / 2e-3).tanh()
+            + (-0.02 * 0.2f64.sin() - 0.1 * 0.2f64.cos());
+        assert!((f - expect).abs() < 1e-12, "{f} vs {expect}");
+    }
+
+    #[test]
+    fn winding_radius_scales_force() {
+        let mut m = ActuatorModel::nominal(ActuatorParams::paper());
+        m.effects.winding_radius = Some(WindingRadius { k_r: 0.001 });
+        let f = m.force(0.0, &still(11.3, 10.0), 0.0, 8.0, 0.0);
+        // θ̃ = 1.0, r = 0.06 + 0.01 → f = 8.235·0.06/0.07
+        assert!((f - 8.235 * 0.06 / 0.07).abs() < 1e-12);
+    }
+
+    #[test]
+    fn stiffness_and_offset_changes_ramp_in() {
+        let mut m = ActuatorModel::nominal(ActuatorParams::paper());
+        m.effects.stiffness_change = Some(StiffnessChange {
+            k_theta_r: 7.6,
+            at: 300.0,
+            ramp: 20.0,
+        });
+        m.effects.spring_offset_change = Some(SpringOffsetChange {
+            theta_0: 0.36,
+            at: 300.0,
+            ramp: 0.0,
+        });
+        assert_eq!(m.k_theta_r_at(299.0), 8.235);
+        assert!((m.k_theta_r_at(310.0) - (8.235 + 7.6) / 2.0).abs() < 1e-12);
+        assert_eq!(m.k_theta_r_at(400.0), 7.6);
+        assert_eq!(m.theta_0_at(299.9), 0.30);
+        assert_eq!(m.theta_0_at(300.0), 0.36);
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        let mut m = ActuatorModel::paper();
+        m.actuator.k_theta_r = -1.0;
+        let e = m.validate().unwrap_err();
+        assert!(e.to_string().contains("actuator.k_theta_r"), "{e}");
+        let mut m = ActuatorModel::paper();
+        m.effects.backlash = Some(Backlash { b: f64::NAN });
+        assert!(m
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("effects.backlash.b"));
+        assert!(ActuatorModel::paper().validate().is_ok());
+    }
+}
