@@ -1,0 +1,463 @@
+//! One simulated run: physics at `physics_rate`, the DAQ at 1200 Hz, the control cycle
+//! at `T_d` with the delays of Figure 10 (τ_cc = T_d, the command held until the next
+//! output), and optional artificial delay.
+
+use control::{
+    Controller, ControllerConfig, ControllerKind, Estimate, Estimator, EstimatorConfig, ParamMode,
+    SensorSample,
+};
+use physics::{
+    quantize, ActuatorModel, EeTrajectory, ForceSensor, ForceTrajectory, MassSpringRig, RigParams,
+    SensorParams,
+};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Why a run could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A physical parameter is invalid.
+    #[error(transparent)]
+    Physics(#[from] physics::PhysicsError),
+    /// An estimator or controller parameter is invalid.
+    #[error(transparent)]
+    Control(#[from] control::ControlError),
+    /// The timing does not fit the simulation grid.
+    #[error("invalid timing `{name}` = {value}: {reason}")]
+    Timing {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is required.
+        reason: &'static str,
+    },
+}
+
+/// Something that happens at a time during a run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Event {
+    /// Switch the controller law (Test 9).
+    SetController(ControllerKind),
+    /// Hold each command this many extra control cycles before output (Tests 5, 8).
+    ExtraDelayCycles(u32),
+    /// Switch the estimator's parameter mode (IV-D c).
+    SetMode(ParamMode),
+    /// Switch the adaptive delay law (20) on or off (Test 7 starts it after 50 s).
+    AdaptiveDelay(bool),
+}
+
+/// Everything that defines a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    /// Simulated duration [s].
+    pub duration: f64,
+    /// Seed of every random source.
+    pub seed: u64,
+    /// Control cycle time `T_d` [s].
+    pub td: f64,
+    /// Physics step rate [Hz]; a multiple of the DAQ rate.
+    pub physics_rate: f64,
+    /// The rig.
+    pub rig: RigParams,
+    /// The true Actuator 1 (force controlled).
+    pub actuator: ActuatorModel,
+    /// The true Actuator 2 (motion driver).
+    pub driver: ActuatorModel,
+    /// Sensors and DAQ.
+    pub sensors: SensorParams,
+    /// Motor 2 shaft trajectory (the end-effector motion).
+    pub ee: EeTrajectory,
+    /// Target force of Actuator 1.
+    pub force: ForceTrajectory,
+    /// Estimator of Actuator 1.
+    pub estimator: EstimatorConfig,
+    /// Controller of Actuator 1.
+    pub controller: ControllerConfig,
+    /// Timed events `(t, event)`, in time order.
+    pub events: Vec<(f64, Event)>,
+    /// Log every n-th DAQ sample.
+    pub log_every: usize,
+}
+
+/// The DAQ log: what a lab records at the DAQ rate, plus the simulator's truth.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DaqLog {
+    /// Sample interval of this log [s].
+    pub dt: f64,
+    /// Time [s].
+    pub t: Vec<f64>,
+    /// Shaft command as held at the servo input [rad].
+    pub theta_c: Vec<f64>,
+    /// Measured (quantised) motor shaft angle [rad].
+    pub theta_s: Vec<f64>,
+    /// Measured (quantised) drum angle [rad].
+    pub theta_w: Vec<f64>,
+    /// Measured (filtered, noisy) force [N].
+    pub f: Vec<f64>,
+    /// Target force [N].
+    pub f_c: Vec<f64>,
+    /// True drum speed [rad/s].
+    pub true_theta_w_dot: Vec<f64>,
+    /// True drum acceleration [rad/s²].
+    pub true_theta_w_ddot: Vec<f64>,
+    /// True force [N].
+    pub true_f: Vec<f64>,
+}
+
+/// The control-cycle log: what the estimator and controller computed.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CycleLog {
+    /// Cycle start time [s].
+    pub t: Vec<f64>,
+    /// The estimate used in the cycle.
+    pub estimate: Vec<Estimate>,
+    /// The command computed [rad].
+    pub theta_c: Vec<f64>,
+    /// True stiffness at that time [N/rad].
+    pub true_k_theta_r: Vec<f64>,
+    /// True offset at that time [rad].
+    pub true_theta_0: Vec<f64>,
+    /// Artificial extra delay in force [cycles].
+    pub extra_delay: Vec<u32>,
+}
+
+/// Facts of the simulated world the paper's numbers are compared against.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// The servo's own delay τ_cs of eq. (1) [s].
+    pub servo_delay: f64,
+    /// Age of the DAQ sample a cycle reads, at its start [s].
+    pub sample_age: f64,
+    /// θw→θc delay as the DAQ log sees it: sample age + τ_cc + the hold of T_d, whose
+    /// centre sits (T_d − Δ)/2 after the output when sampled every Δ = 1/DAQ rate [s].
+    pub tau_wc: f64,
+    /// θc→θs delay as the DAQ log sees it: τ_cs + Δ/2 [s].
+    pub tau_cs: f64,
+    /// θw→θs delay, sample age + 1.5·T_d + τ_cs, without artificial delay [s].
+    pub tau_ws: f64,
+    /// Group delay of the force anti-aliasing filter at low frequency [s].
+    pub tau_aa: f64,
+    /// Viscous damping expressed as a delay, c_w,r/k_θ,r [s].
+    pub tau_damping: f64,
+}
+
+/// A finished run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    /// DAQ-rate log.
+    pub daq: DaqLog,
+    /// Control-cycle log.
+    pub cycles: CycleLog,
+    /// Truth.
+    pub truth: Truth,
+    /// Deadline-free count of cycles whose controller held instead of computing.
+    pub held_cycles: u64,
+}
+
+fn timing(name: &'static str, value: f64, reason: &'static str) -> SimError {
+    SimError::Timing {
+        name,
+        value,
+        reason,
+    }
+}
+
+/// Integer ratio `a/b`, if it is one.
+fn ratio(a: f64, b: f64) -> Option<usize> {
+    let r = a / b;
+    let n = r.round();
+    ((r - n).abs() < 1e-9 && n >= 1.0).then_some(n as usize)
+}
+
+/// Runs a scenario to its end.
+pub fn run(s: &Scenario) -> Result<Run, SimError> {
+    run_with_progress(s, &mut |_| {})
+}
+
+/// Runs a scenario, calling `progress` with the completed fraction now and then.
+pub fn run_with_progress(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Run, SimError> {
+    s.sensors.validate()?;
+    s.ee.validate()?;
+    s.force.validate()?;
+    if !(s.duration.is_finite() && s.duration > 0.0) {
+        return Err(timing("duration", s.duration, "must be finite and > 0"));
+    }
+    let dt = 1.0 / s.physics_rate;
+    let sub = ratio(s.physics_rate, s.sensors.daq_rate).ok_or_else(|| {
+        timing(
+            "physics_rate",
+            s.physics_rate,
+            "must be a whole multiple of the DAQ rate",
+        )
+    })?;
+    let cyc = ratio(s.td, dt)
+        .ok_or_else(|| timing("td", s.td, "must be a whole number of physics steps"))?;
+    if cyc % sub != 0 {
+        return Err(timing("td", s.td, "must be a whole number of DAQ samples"));
+    }
+    if s.log_every == 0 {
+        return Err(timing("log_every", 0.0, "must be >= 1"));
+    }
+    let mut root = dsp::Rng::new(s.seed);
+    let f_start = s.force.value(0.0);
+    let (mut rig, theta_c_init) = MassSpringRig::new(
+        s.rig,
+        s.actuator,
+        s.driver,
+        dt,
+        f_start,
+        s.ee.theta(0.0),
+        root.next_u64(),
+    )?;
+    let bias = s.actuator.effects.force_sensor_bias.map_or(0.0, |b| b.b0);
+    let mut load_cell = ForceSensor::new(&s.sensors, bias, s.physics_rate, f_start, root.split(2))?;
+    let mut estimator = Estimator::new(s.estimator)?;
+    let mut controller = Controller::new(s.controller)?;
+    // the DAQ / control phase of this test (Figure 10: not synchronised)
+    let phase = (root.next_u64() % sub as u64) as usize;
+
+    let steps = (s.duration * s.physics_rate).round() as usize;
+    let n_daq = steps / sub / s.log_every + 1;
+    let n_cyc = steps / cyc + 1;
+    let mut daq = DaqLog {
+        dt: dt * (sub * s.log_every) as f64,
+        ..DaqLog::default()
+    };
+    for v in [
+        &mut daq.t,
+        &mut daq.theta_c,
+        &mut daq.theta_s,
+        &mut daq.theta_w,
+        &mut daq.f,
+        &mut daq.f_c,
+        &mut daq.true_theta_w_dot,
+        &mut daq.true_theta_w_ddot,
+        &mut daq.true_f,
+    ] {
+        v.reserve_exact(n_daq);
+    }
+    let mut cycles = CycleLog::default();
+    cycles.t.reserve_exact(n_cyc);
+    cycles.estimate.reserve_exact(n_cyc);
+    cycles.theta_c.reserve_exact(n_cyc);
+    cycles.true_k_theta_r.reserve_exact(n_cyc);
+    cycles.true_theta_0.reserve_exact(n_cyc);
+    cycles.extra_delay.reserve_exact(n_cyc);
+
+    let w0 = rig.winch(0);
+    let mut sample = SensorSample {
+        theta_w: quantize(w0.theta_w, s.sensors.drum_encoder_counts),
+        theta_s: quantize(w0.theta_s, s.sensors.motor_encoder_counts),
+        f: f_start + bias,
+        valid: true,
+    };
+    let mut applied = theta_c_init;
+    let mut queue: VecDeque<(usize, f64)> = VecDeque::new();
+    let mut extra: u32 = 0;
+    let mut next_event = 0;
+    let mut held = 0u64;
+    let mut daq_count = 0usize;
+    let report_every = (steps / 100).max(1);
+
+    for step in 0..steps {
+        let t = step as f64 * dt;
+        while next_event < s.events.len() && s.events[next_event].0 <= t {
+            match s.events[next_event].1 {
+                Event::SetController(kind) => controller.set_kind(kind),
+                Event::ExtraDelayCycles(n) => extra = n,
+                Event::SetMode(m) => estimator.set_mode(m),
+                Event::AdaptiveDelay(on) => estimator.set_adaptation(on),
+            }
+            next_event += 1;
+        }
+        if step % cyc == 0 {
+            // cycle start: read the latest DAQ sample, compute, output at the cycle end
+            let est = estimator.step(&sample, s.force.value(t));
+            let f_c_out = s.force.value(t + s.td);
+            let theta_c = match controller.step(&sample, f_c_out, &est) {
+                Ok(th) => th,
+                Err(_) => {
+                    held += 1;
+                    applied
+                }
+            };
+            queue.push_back((step + cyc * (1 + extra as usize), theta_c));
+            cycles.t.push(t);
+            cycles.estimate.push(est);
+            cycles.theta_c.push(theta_c);
+            cycles.true_k_theta_r.push(rig.model(0).k_theta_r_at(t));
+            cycles.true_theta_0.push(rig.model(0).theta_0_at(t));
+            cycles.extra_delay.push(extra);
+        }
+        while queue.front().is_some_and(|&(at, _)| at <= step) {
+            applied = queue.pop_front().map_or(applied, |q| q.1);
+        }
+        rig.step(applied, s.ee.theta(t));
+        let w = rig.winch(0);
+        let f_meas = load_cell.step(w.f);
+        if (step + sub - phase).is_multiple_of(sub) {
+            sample = SensorSample {
+                theta_w: quantize(w.theta_w, s.sensors.drum_encoder_counts),
+                theta_s: quantize(w.theta_s, s.sensors.motor_encoder_counts),
+                f: f_meas,
+                valid: true,
+            };
+            if daq_count.is_multiple_of(s.log_every) {
+                let tn = t + dt;
+                // the command at the servo input at the sample instant
+                let held = match queue.front() {
+                    Some(&(at, th)) if at <= step + 1 => th,
+                    _ => applied,
+                };
+                daq.t.push(tn);
+                daq.theta_c.push(held);
+                daq.theta_s.push(sample.theta_s);
+                daq.theta_w.push(sample.theta_w);
+                daq.f.push(f_meas);
+                daq.f_c.push(s.force.value(tn));
+                daq.true_theta_w_dot.push(w.theta_w_dot);
+                daq.true_theta_w_ddot.push(w.theta_w_ddot);
+                daq.true_f.push(w.f);
+            }
+            daq_count += 1;
+        }
+        if step % report_every == 0 {
+            progress(step as f64 / steps as f64);
+        }
+    }
+    progress(1.0);
+
+    let k = s.actuator.actuator.k_theta_r;
+    // the sample a cycle reads was taken `age` before the cycle start
+    let age = ((sub - 1 - phase) % sub) as f64 * dt;
+    let servo_delay = s.actuator.servo_delay();
+    let daq_dt = 1.0 / s.sensors.daq_rate;
+    let truth = Truth {
+        servo_delay,
+        sample_age: age,
+        tau_wc: age + s.td + 0.5 * (s.td - daq_dt),
+        tau_cs: servo_delay + 0.5 * daq_dt,
+        tau_ws: age + 1.5 * s.td + servo_delay,
+        tau_aa: butterworth_group_delay(s.sensors.aa_order, s.sensors.aa_cutoff),
+        tau_damping: s.actuator.effects.viscous_damping.map_or(0.0, |c| c.c_w) / k,
+    };
+    Ok(Run {
+        daq,
+        cycles,
+        truth,
+        held_cycles: held,
+    })
+}
+
+/// Low-frequency group delay of an analogue Butterworth low-pass of `order` at
+/// `cutoff_hz`: `Σ_{k=1..n} sin((2k−1)π/2n) / ω_c` (√2/ω_c for order 2).
+pub fn butterworth_group_delay(order: usize, cutoff_hz: f64) -> f64 {
+    let n = order as f64;
+    let wc = 2.0 * std::f64::consts::PI * cutoff_hz;
+    (1..=order)
+        .map(|k| ((2 * k - 1) as f64 * std::f64::consts::PI / (2.0 * n)).sin())
+        .sum::<f64>()
+        / wc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::paper::{driver_offset, scenario};
+    use control::ControllerKind;
+    use physics::{Configuration, EeTrajectory, ForceTrajectory};
+
+    fn fast(kind: ControllerKind, seed: u64) -> Scenario {
+        let amp = 2.0 * std::f64::consts::PI / 3.0;
+        scenario(
+            Configuration::Driven,
+            EeTrajectory::fast(driver_offset(amp)),
+            ForceTrajectory::constant(8.0),
+            kind,
+            8.0,
+            seed,
+        )
+    }
+
+    #[test]
+    fn a_run_is_deterministic_for_its_seed() {
+        let a = run(&fast(ControllerKind::Eq21, 5)).unwrap();
+        let b = run(&fast(ControllerKind::Eq21, 5)).unwrap();
+        assert_eq!(a, b);
+        let c = run(&fast(ControllerKind::Eq21, 6)).unwrap();
+        assert_ne!(a.daq.f, c.daq.f);
+    }
+
+    #[test]
+    fn logs_have_the_daq_and_cycle_rates() {
+        let r = run(&fast(ControllerKind::Eq7, 1)).unwrap();
+        assert_eq!(r.daq.t.len(), 8 * 1200);
+        assert_eq!(r.cycles.t.len(), 8 * 200);
+        assert!((r.daq.dt - 1.0 / 1200.0).abs() < 1e-15);
+        assert_eq!(r.held_cycles, 0);
+    }
+
+    #[test]
+    fn an_ideal_actuator_tracks_a_fixed_end_effector_force() {
+        // no effects, no noise, fixed end effector: (7) with the true k and θ0 is exact
+        // up to the cable stretch the drum sees and the encoder quantisation
+        let mut s = scenario(
+            Configuration::FixedEndEffector,
+            EeTrajectory::fixed(0.0),
+            ForceTrajectory::constant(8.0),
+            ControllerKind::Eq7,
+            4.0,
+            1,
+        );
+        s.actuator = physics::ActuatorModel::nominal(s.actuator.actuator);
+        s.sensors.force_noise_std = 0.0;
+        let r = run(&s).unwrap();
+        let worst = r
+            .daq
+            .f
+            .iter()
+            .skip(100)
+            .map(|f| (f - 8.0).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-3, "worst error {worst} N");
+    }
+
+    #[test]
+    fn delay_makes_the_motion_induced_error_of_remark_1() {
+        // (7) on the fast trajectory: f̃ ≈ −k·τ·θ̇w, so its amplitude at the
+        // trajectory frequency is about k·τ_ws·a
+        let s = fast(ControllerKind::Eq7, 2);
+        let r = run(&s).unwrap();
+        let w = crate::analysis::window(&r.daq.t, 4.0, 8.0);
+        let om = 2.0 * std::f64::consts::PI / 4.0;
+        let ft = crate::analysis::force_error(&r.daq);
+        let a_f = crate::analysis::amplitude(&r.daq.t[w.clone()], &ft[w.clone()], om);
+        let v = &r.daq.true_theta_w_dot[w.clone()];
+        let a_v = crate::analysis::amplitude(&r.daq.t[w.clone()], v, om);
+        let k = s.actuator.actuator.k_theta_r;
+        let expect = k * (r.truth.tau_ws + r.truth.tau_damping) * a_v;
+        // friction adds its fundamental (4/π)·c_s on top
+        assert!(a_f > expect && a_f < expect + 0.06, "{a_f} vs {expect}");
+    }
+
+    #[test]
+    fn bad_timing_is_a_named_error() {
+        let mut s = fast(ControllerKind::Eq7, 1);
+        s.td = 0.0051;
+        let e = run(&s).unwrap_err().to_string();
+        assert!(e.contains("`td`"), "{e}");
+        let mut s = fast(ControllerKind::Eq7, 1);
+        s.physics_rate = 2000.0;
+        assert!(run(&s).unwrap_err().to_string().contains("physics_rate"));
+        let mut s = fast(ControllerKind::Eq7, 1);
+        s.duration = f64::NAN;
+        assert!(run(&s).unwrap_err().to_string().contains("duration"));
+        let mut s = fast(ControllerKind::Eq7, 1);
+        s.actuator.actuator.k_theta_r = -8.0;
+        assert!(run(&s)
+            .unwrap_err()
+            .to_string()
+            .contains("actuator.k_theta_r"));
+    }
+}

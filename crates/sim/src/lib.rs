@@ -1,0 +1,9 @@
+//! The closed-loop simulator: the paper's rig (physics) driven by the estimator and
+//! controller of the control crate, sampled as in Figure 10, and the paper's Tests 1-12
+//! on it. Pure: no I/O, no clock; deterministic for a seed.
+
+pub mod analysis;
+pub mod closed_loop;
+pub mod paper;
+
+pub use closed_loop::{run, CycleLog, DaqLog, Event, Run, Scenario, SimError, Truth};
