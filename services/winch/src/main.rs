@@ -1,5 +1,6 @@
 //! `winch`: the front door of the winch stack.
 
+mod diagnose_cmd;
 mod paper;
 
 use clap::{Parser, Subcommand};
@@ -34,6 +35,10 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         threads: usize,
     },
+    /// Compare a recording with the simulation of a model and name the missing physics.
+    Diagnose(diagnose_cmd::DiagnoseArgs),
+    /// Prove the discrepancy tool on simulated recordings with concealed effects.
+    DiagnoseBench(diagnose_cmd::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +50,8 @@ fn main() -> ExitCode {
             seed,
             threads,
         } => paper::run(&out, quick, seed, threads),
+        Command::Diagnose(args) => diagnose_cmd::run_diagnose(&args),
+        Command::DiagnoseBench(args) => diagnose_cmd::run_bench(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
