@@ -110,6 +110,8 @@ pub struct DaqLog {
 pub struct CycleLog {
     /// Cycle start time [s].
     pub t: Vec<f64>,
+    /// The DAQ sample the cycle read.
+    pub sample: Vec<SensorSample>,
     /// The estimate used in the cycle.
     pub estimate: Vec<Estimate>,
     /// The command computed [rad].
@@ -176,178 +178,329 @@ pub fn run(s: &Scenario) -> Result<Run, SimError> {
 }
 
 /// Runs a scenario, calling `progress` with the completed fraction now and then.
+///
+/// The loop is the one every deployment runs, in-process here: at each cycle start
+/// the estimator and controller read the plant's latest DAQ sample, and the command
+/// goes out at the cycle's end.
 pub fn run_with_progress(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Run, SimError> {
-    s.sensors.validate()?;
-    s.ee.validate()?;
-    s.force.validate()?;
-    if !(s.duration.is_finite() && s.duration > 0.0) {
-        return Err(timing("duration", s.duration, "must be finite and > 0"));
-    }
-    let dt = 1.0 / s.physics_rate;
-    let sub = ratio(s.physics_rate, s.sensors.daq_rate).ok_or_else(|| {
-        timing(
-            "physics_rate",
-            s.physics_rate,
-            "must be a whole multiple of the DAQ rate",
-        )
-    })?;
-    let cyc = ratio(s.td, dt)
-        .ok_or_else(|| timing("td", s.td, "must be a whole number of physics steps"))?;
-    if cyc % sub != 0 {
-        return Err(timing("td", s.td, "must be a whole number of DAQ samples"));
-    }
-    if s.log_every == 0 {
-        return Err(timing("log_every", 0.0, "must be >= 1"));
-    }
-    let mut root = dsp::Rng::new(s.seed);
-    let f_start = s.force.value(0.0);
-    let (mut rig, theta_c_init) = MassSpringRig::new(
-        s.rig,
-        s.actuator,
-        s.driver,
-        dt,
-        f_start,
-        s.ee.theta(0.0),
-        root.next_u64(),
-    )?;
-    let bias = s.actuator.effects.force_sensor_bias.map_or(0.0, |b| b.b0);
-    let mut load_cell = ForceSensor::new(&s.sensors, bias, s.physics_rate, f_start, root.split(2))?;
+    let mut plant = Plant::new(s)?;
     let mut estimator = Estimator::new(s.estimator)?;
     let mut controller = Controller::new(s.controller)?;
-    // the DAQ / control phase of this test (Figure 10: not synchronised)
-    let phase = (root.next_u64() % sub as u64) as usize;
-
-    let steps = (s.duration * s.physics_rate).round() as usize;
-    let n_daq = steps / sub / s.log_every + 1;
-    let n_cyc = steps / cyc + 1;
-    let mut daq = DaqLog {
-        dt: dt * (sub * s.log_every) as f64,
-        ..DaqLog::default()
-    };
-    for v in [
-        &mut daq.t,
-        &mut daq.theta_c,
-        &mut daq.theta_s,
-        &mut daq.theta_w,
-        &mut daq.f,
-        &mut daq.f_c,
-        &mut daq.true_theta_w_dot,
-        &mut daq.true_theta_w_ddot,
-        &mut daq.true_f,
-    ] {
-        v.reserve_exact(n_daq);
-    }
+    let n_cyc = plant.total_cycles() as usize + 1;
     let mut cycles = CycleLog::default();
     cycles.t.reserve_exact(n_cyc);
+    cycles.sample.reserve_exact(n_cyc);
     cycles.estimate.reserve_exact(n_cyc);
     cycles.theta_c.reserve_exact(n_cyc);
     cycles.true_k_theta_r.reserve_exact(n_cyc);
     cycles.true_theta_0.reserve_exact(n_cyc);
     cycles.extra_delay.reserve_exact(n_cyc);
-
-    let w0 = rig.winch(0);
-    let mut sample = SensorSample {
-        theta_w: quantize(w0.theta_w, s.sensors.drum_encoder_counts),
-        theta_s: quantize(w0.theta_s, s.sensors.motor_encoder_counts),
-        f: f_start + bias,
-        valid: true,
-    };
-    let mut applied = theta_c_init;
-    let mut queue: VecDeque<(usize, f64)> = VecDeque::new();
-    let mut extra: u32 = 0;
     let mut next_event = 0;
     let mut held = 0u64;
-    let mut daq_count = 0usize;
-    let report_every = (steps / 100).max(1);
-
-    for step in 0..steps {
-        let t = step as f64 * dt;
+    let report_every = (plant.total_cycles() / 100).max(1);
+    while !plant.finished() {
+        let t = plant.time();
         while next_event < s.events.len() && s.events[next_event].0 <= t {
             match s.events[next_event].1 {
                 Event::SetController(kind) => controller.set_kind(kind),
-                Event::ExtraDelayCycles(n) => extra = n,
+                Event::ExtraDelayCycles(n) => plant.set_extra_delay(n),
                 Event::SetMode(m) => estimator.set_mode(m),
                 Event::AdaptiveDelay(on) => estimator.set_adaptation(on),
             }
             next_event += 1;
         }
-        if step % cyc == 0 {
-            // cycle start: read the latest DAQ sample, compute, output at the cycle end
-            let est = estimator.step(&sample, s.force.value(t));
-            let f_c_out = s.force.value(t + s.td);
-            let theta_c = match controller.step(&sample, f_c_out, &est) {
-                Ok(th) => th,
-                Err(_) => {
-                    held += 1;
-                    applied
-                }
-            };
-            queue.push_back((step + cyc * (1 + extra as usize), theta_c));
-            cycles.t.push(t);
-            cycles.estimate.push(est);
-            cycles.theta_c.push(theta_c);
-            cycles.true_k_theta_r.push(rig.model(0).k_theta_r_at(t));
-            cycles.true_theta_0.push(rig.model(0).theta_0_at(t));
-            cycles.extra_delay.push(extra);
-        }
-        while queue.front().is_some_and(|&(at, _)| at <= step) {
-            applied = queue.pop_front().map_or(applied, |q| q.1);
-        }
-        rig.step(applied, s.ee.theta(t));
-        let w = rig.winch(0);
-        let f_meas = load_cell.step(w.f);
-        if (step + sub - phase).is_multiple_of(sub) {
-            sample = SensorSample {
-                theta_w: quantize(w.theta_w, s.sensors.drum_encoder_counts),
-                theta_s: quantize(w.theta_s, s.sensors.motor_encoder_counts),
-                f: f_meas,
-                valid: true,
-            };
-            if daq_count.is_multiple_of(s.log_every) {
-                let tn = t + dt;
-                // the command at the servo input at the sample instant
-                let held = match queue.front() {
-                    Some(&(at, th)) if at <= step + 1 => th,
-                    _ => applied,
-                };
-                daq.t.push(tn);
-                daq.theta_c.push(held);
-                daq.theta_s.push(sample.theta_s);
-                daq.theta_w.push(sample.theta_w);
-                daq.f.push(f_meas);
-                daq.f_c.push(s.force.value(tn));
-                daq.true_theta_w_dot.push(w.theta_w_dot);
-                daq.true_theta_w_ddot.push(w.theta_w_ddot);
-                daq.true_f.push(w.f);
+        let sample = plant.sample();
+        let est = estimator.step(&sample, s.force.value(t));
+        let theta_c = match controller.step(&sample, s.force.value(t + s.td), &est) {
+            Ok(th) => th,
+            Err(_) => {
+                held += 1;
+                plant.applied()
             }
-            daq_count += 1;
+        };
+        plant.command(theta_c);
+        cycles.t.push(t);
+        cycles.sample.push(sample);
+        cycles.estimate.push(est);
+        cycles.theta_c.push(theta_c);
+        cycles.true_k_theta_r.push(plant.true_k_theta_r());
+        cycles.true_theta_0.push(plant.true_theta_0());
+        cycles.extra_delay.push(plant.extra_delay());
+        if plant.cycle().is_multiple_of(report_every) {
+            progress(plant.cycle() as f64 / plant.total_cycles().max(1) as f64);
         }
-        if step % report_every == 0 {
-            progress(step as f64 / steps as f64);
-        }
+        plant.advance();
     }
     progress(1.0);
-
-    let k = s.actuator.actuator.k_theta_r;
-    // the sample a cycle reads was taken `age` before the cycle start
-    let age = ((sub - 1 - phase) % sub) as f64 * dt;
-    let servo_delay = s.actuator.servo_delay();
-    let daq_dt = 1.0 / s.sensors.daq_rate;
-    let truth = Truth {
-        servo_delay,
-        sample_age: age,
-        tau_wc: age + s.td + 0.5 * (s.td - daq_dt),
-        tau_cs: servo_delay + 0.5 * daq_dt,
-        tau_ws: age + 1.5 * s.td + servo_delay,
-        tau_aa: butterworth_group_delay(s.sensors.aa_order, s.sensors.aa_cutoff),
-        tau_damping: s.actuator.effects.viscous_damping.map_or(0.0, |c| c.c_w) / k,
-    };
+    let truth = plant.truth();
     Ok(Run {
-        daq,
+        daq: plant.into_daq_log(),
         cycles,
         truth,
         held_cycles: held,
     })
+}
+
+/// The simulated world without its controller: the rig and its drives, the load
+/// cell, the DAQ and the output timing of Figure 10. The in-process loop of [`run`]
+/// and the fake-hardware process both drive it, cycle by cycle.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    td: f64,
+    dt: f64,
+    sub: usize,
+    cyc: usize,
+    phase: usize,
+    steps: usize,
+    step: usize,
+    log_every: usize,
+    daq_count: usize,
+    sensors: SensorParams,
+    ee: EeTrajectory,
+    force: ForceTrajectory,
+    actuator: ActuatorModel,
+    rig: MassSpringRig,
+    load_cell: ForceSensor,
+    sample: SensorSample,
+    applied: f64,
+    queue: VecDeque<(usize, f64)>,
+    extra: u32,
+    daq: DaqLog,
+}
+
+impl Plant {
+    /// Builds the world of a scenario at rest, at cycle 0.
+    pub fn new(s: &Scenario) -> Result<Plant, SimError> {
+        s.sensors.validate()?;
+        s.ee.validate()?;
+        s.force.validate()?;
+        if !(s.duration.is_finite() && s.duration > 0.0) {
+            return Err(timing("duration", s.duration, "must be finite and > 0"));
+        }
+        if !(s.physics_rate.is_finite() && s.physics_rate > 0.0) {
+            return Err(timing(
+                "physics_rate",
+                s.physics_rate,
+                "must be finite and > 0",
+            ));
+        }
+        let dt = 1.0 / s.physics_rate;
+        let sub = ratio(s.physics_rate, s.sensors.daq_rate).ok_or_else(|| {
+            timing(
+                "physics_rate",
+                s.physics_rate,
+                "must be a whole multiple of the DAQ rate",
+            )
+        })?;
+        let cyc = ratio(s.td, dt)
+            .ok_or_else(|| timing("td", s.td, "must be a whole number of physics steps"))?;
+        if cyc % sub != 0 {
+            return Err(timing("td", s.td, "must be a whole number of DAQ samples"));
+        }
+        if s.log_every == 0 {
+            return Err(timing("log_every", 0.0, "must be >= 1"));
+        }
+        let mut root = dsp::Rng::new(s.seed);
+        let f_start = s.force.value(0.0);
+        let (rig, theta_c_init) = MassSpringRig::new(
+            s.rig,
+            s.actuator,
+            s.driver,
+            dt,
+            f_start,
+            s.ee.theta(0.0),
+            root.next_u64(),
+        )?;
+        let bias = s.actuator.effects.force_sensor_bias.map_or(0.0, |b| b.b0);
+        let load_cell = ForceSensor::new(&s.sensors, bias, s.physics_rate, f_start, root.split(2))?;
+        // the DAQ / control phase of this run (Figure 10: not synchronised)
+        let phase = (root.next_u64() % sub as u64) as usize;
+        let steps = (s.duration * s.physics_rate).round() as usize;
+        let n_daq = steps / sub / s.log_every + 1;
+        let mut daq = DaqLog {
+            dt: dt * (sub * s.log_every) as f64,
+            ..DaqLog::default()
+        };
+        for v in [
+            &mut daq.t,
+            &mut daq.theta_c,
+            &mut daq.theta_s,
+            &mut daq.theta_w,
+            &mut daq.f,
+            &mut daq.f_c,
+            &mut daq.true_theta_w_dot,
+            &mut daq.true_theta_w_ddot,
+            &mut daq.true_f,
+        ] {
+            v.reserve_exact(n_daq);
+        }
+        let w0 = rig.winch(0);
+        let sample = SensorSample {
+            theta_w: quantize(w0.theta_w, s.sensors.drum_encoder_counts),
+            theta_s: quantize(w0.theta_s, s.sensors.motor_encoder_counts),
+            f: f_start + bias,
+            valid: true,
+        };
+        Ok(Plant {
+            td: s.td,
+            dt,
+            sub,
+            cyc,
+            phase,
+            steps,
+            step: 0,
+            log_every: s.log_every,
+            daq_count: 0,
+            sensors: s.sensors,
+            ee: s.ee.clone(),
+            force: s.force.clone(),
+            actuator: s.actuator,
+            rig,
+            load_cell,
+            sample,
+            applied: theta_c_init,
+            queue: VecDeque::with_capacity(64),
+            extra: 0,
+            daq,
+        })
+    }
+
+    /// The control cycle about to start.
+    pub fn cycle(&self) -> u64 {
+        (self.step / self.cyc) as u64
+    }
+
+    /// Cycles in the whole run.
+    pub fn total_cycles(&self) -> u64 {
+        self.steps.div_ceil(self.cyc) as u64
+    }
+
+    /// Time of this cycle's start [s].
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    /// Whether the run's duration is over.
+    pub fn finished(&self) -> bool {
+        self.step >= self.steps
+    }
+
+    /// The DAQ sample a cycle starting now reads.
+    pub fn sample(&self) -> SensorSample {
+        self.sample
+    }
+
+    /// The shaft command at the servo input now [rad].
+    pub fn applied(&self) -> f64 {
+        self.applied
+    }
+
+    /// Holds each following command this many extra cycles (Tests 5 and 8).
+    pub fn set_extra_delay(&mut self, cycles: u32) {
+        self.extra = cycles;
+    }
+
+    /// The extra delay in force [cycles].
+    pub fn extra_delay(&self) -> u32 {
+        self.extra
+    }
+
+    /// The true stiffness of Actuator 1 now [N/rad].
+    pub fn true_k_theta_r(&self) -> f64 {
+        self.rig.model(0).k_theta_r_at(self.time())
+    }
+
+    /// The true spring offset of Actuator 1 now [rad].
+    pub fn true_theta_0(&self) -> f64 {
+        self.rig.model(0).theta_0_at(self.time())
+    }
+
+    /// The shaft command computed in this cycle: it reaches the servo at the cycle's
+    /// end (τ_cc = T_d), later by any extra delay.
+    pub fn command(&mut self, theta_c: f64) {
+        self.queue
+            .push_back((self.step + self.cyc * (1 + self.extra as usize), theta_c));
+    }
+
+    /// Runs the physics and the DAQ over one control cycle (or what is left of the run).
+    pub fn advance(&mut self) {
+        let end = (self.step + self.cyc).min(self.steps);
+        while self.step < end {
+            self.physics_step();
+        }
+    }
+
+    fn physics_step(&mut self) {
+        let step = self.step;
+        let t = step as f64 * self.dt;
+        while self.queue.front().is_some_and(|&(at, _)| at <= step) {
+            self.applied = self.queue.pop_front().map_or(self.applied, |q| q.1);
+        }
+        self.rig.step(self.applied, self.ee.theta(t));
+        let w = self.rig.winch(0);
+        let f_meas = self.load_cell.step(w.f);
+        if (step + self.sub - self.phase).is_multiple_of(self.sub) {
+            self.sample = SensorSample {
+                theta_w: quantize(w.theta_w, self.sensors.drum_encoder_counts),
+                theta_s: quantize(w.theta_s, self.sensors.motor_encoder_counts),
+                f: f_meas,
+                valid: true,
+            };
+            if self.daq_count.is_multiple_of(self.log_every) {
+                let tn = t + self.dt;
+                // the command at the servo input at the sample instant
+                let held = match self.queue.front() {
+                    Some(&(at, th)) if at <= step + 1 => th,
+                    _ => self.applied,
+                };
+                let d = &mut self.daq;
+                d.t.push(tn);
+                d.theta_c.push(held);
+                d.theta_s.push(self.sample.theta_s);
+                d.theta_w.push(self.sample.theta_w);
+                d.f.push(f_meas);
+                d.f_c.push(self.force.value(tn));
+                d.true_theta_w_dot.push(w.theta_w_dot);
+                d.true_theta_w_ddot.push(w.theta_w_ddot);
+                d.true_f.push(w.f);
+            }
+            self.daq_count += 1;
+        }
+        self.step += 1;
+    }
+
+    /// The true state of Actuator 1 now.
+    pub fn winch_state(&self) -> physics::WinchState {
+        self.rig.winch(0)
+    }
+
+    /// The delays of this run's world.
+    pub fn truth(&self) -> Truth {
+        let k = self.actuator.actuator.k_theta_r;
+        // the sample a cycle reads was taken `age` before the cycle start
+        let age = ((self.sub - 1 - self.phase) % self.sub) as f64 * self.dt;
+        let servo_delay = self.actuator.servo_delay();
+        let daq_dt = 1.0 / self.sensors.daq_rate;
+        Truth {
+            servo_delay,
+            sample_age: age,
+            tau_wc: age + self.td + 0.5 * (self.td - daq_dt),
+            tau_cs: servo_delay + 0.5 * daq_dt,
+            tau_ws: age + 1.5 * self.td + servo_delay,
+            tau_aa: butterworth_group_delay(self.sensors.aa_order, self.sensors.aa_cutoff),
+            tau_damping: self.actuator.effects.viscous_damping.map_or(0.0, |c| c.c_w) / k,
+        }
+    }
+
+    /// The DAQ log so far.
+    pub fn daq_log(&self) -> &DaqLog {
+        &self.daq
+    }
+
+    /// The DAQ log, consuming the plant.
+    pub fn into_daq_log(self) -> DaqLog {
+        self.daq
+    }
 }
 
 /// Low-frequency group delay of an analogue Butterworth low-pass of `order` at

@@ -6,4 +6,4 @@ pub mod analysis;
 pub mod closed_loop;
 pub mod paper;
 
-pub use closed_loop::{run, CycleLog, DaqLog, Event, Run, Scenario, SimError, Truth};
+pub use closed_loop::{run, CycleLog, DaqLog, Event, Plant, Run, Scenario, SimError, Truth};

@@ -1,7 +1,10 @@
 //! `winch`: the front door of the winch stack.
 
 mod diagnose_cmd;
+mod logfile;
 mod paper;
+mod replay;
+mod up;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -35,6 +38,18 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         threads: usize,
     },
+    /// Run a deployment (processes under the supervisor) and print its result.
+    Up(up::UpArgs),
+    /// Re-run a log's estimator and controller inputs through real processes and
+    /// compare their outputs bit for bit.
+    Replay(replay::ReplayArgs),
+    /// Write one CSV per winch from a run log.
+    Export(logfile::ExportArgs),
+    /// Inspect run logs.
+    Log {
+        #[command(subcommand)]
+        command: logfile::LogCommand,
+    },
     /// Compare a recording with the simulation of a model and name the missing physics.
     Diagnose(diagnose_cmd::DiagnoseArgs),
     /// Prove the discrepancy tool on simulated recordings with concealed effects.
@@ -50,6 +65,10 @@ fn main() -> ExitCode {
             seed,
             threads,
         } => paper::run(&out, quick, seed, threads),
+        Command::Up(args) => up::run(&args),
+        Command::Replay(args) => replay::run(&args),
+        Command::Export(args) => logfile::export(&args),
+        Command::Log { command } => logfile::log(&command),
         Command::Diagnose(args) => diagnose_cmd::run_diagnose(&args),
         Command::DiagnoseBench(args) => diagnose_cmd::run_bench(&args),
     };

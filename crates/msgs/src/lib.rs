@@ -1,0 +1,654 @@
+//! The wire contract between the processes of the winch stack: `#[repr(C)]`
+//! self-contained payloads with fixed type names, the service names, and one protocol
+//! version. Every payload that comes out of a cycle names the stamps (and estimator
+//! generation) of the inputs it consumed, so that a replay can feed a process exactly
+//! what it saw.
+
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+
+/// Version of this contract; a process refuses a deployment that names another.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// Most winches a deployment can have.
+pub const MAX_WINCHES: usize = 8;
+
+/// No stamp: an input that was not (yet) available.
+pub const NO_STAMP: u64 = u64::MAX;
+
+/// The master's clock: cycle `stamp` starts at simulated time `t`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Tick.v1")]
+#[repr(C)]
+pub struct Tick {
+    /// Cycle number k.
+    pub stamp: u64,
+    /// Cycle start time [s].
+    pub t: f64,
+    /// 1 when this is the last cycle: every process ends after it.
+    pub last: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+/// One DAQ sample of one winch, as the hardware delivers it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Daq.v1")]
+#[repr(C)]
+pub struct Daq {
+    /// Cycle whose start reads this sample.
+    pub stamp: u64,
+    /// Drum encoder θw [rad].
+    pub theta_w: f64,
+    /// Motor encoder θs [rad].
+    pub theta_s: f64,
+    /// Load cell f [N].
+    pub f: f64,
+    /// 1 if the hardware flags the sample good.
+    pub valid: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+/// A winch's sensor sample after acquisition (`winch/i/sensor`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Sensor.v1")]
+#[repr(C)]
+pub struct Sensor {
+    /// Cycle k.
+    pub stamp: u64,
+    /// θw [rad].
+    pub theta_w: f64,
+    /// θs [rad].
+    pub theta_s: f64,
+    /// f [N].
+    pub f: f64,
+    /// 1 if valid (finite, in range, fresh).
+    pub valid: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+impl Sensor {
+    /// The control crate's view of it.
+    pub fn sample(&self) -> control::SensorSample {
+        control::SensorSample {
+            theta_w: self.theta_w,
+            theta_s: self.theta_s,
+            f: self.f,
+            valid: self.valid == 1,
+        }
+    }
+}
+
+/// A winch's target force for cycle `stamp` (`winch/i/force_cmd`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::ForceCmd.v1")]
+#[repr(C)]
+pub struct ForceCmd {
+    /// Cycle k.
+    pub stamp: u64,
+    /// f_c for the instant the cycle's command takes effect (its end) [N].
+    pub f_c: f64,
+    /// f_c at the cycle's start, which the sensor sample of cycle k should show [N].
+    pub f_c_at_sample: f64,
+}
+
+/// The estimator's output for cycle `stamp` (`winch/i/estimate`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Estimate.v1")]
+#[repr(C)]
+pub struct EstimateMsg {
+    /// Cycle k.
+    pub stamp: u64,
+    /// Stamp of the sensor sample consumed.
+    pub sensor_stamp: u64,
+    /// Stamp of the force command consumed.
+    pub force_stamp: u64,
+    /// Estimator generation (a hot-swapped estimator has a higher one).
+    pub generation: u64,
+    /// θ̂w(t + τ_pred) [rad].
+    pub theta_w_pred: f64,
+    /// θ̂̇w(t + τ_pred) [rad/s].
+    pub theta_w_dot_pred: f64,
+    /// θ̂̈w(t + τ_pred) [rad/s²].
+    pub theta_w_ddot_pred: f64,
+    /// θ̂̇w(t) [rad/s].
+    pub theta_w_dot: f64,
+    /// τ_pred [s].
+    pub tau_pred: f64,
+    /// Applied k_θ,r [N/rad].
+    pub k_theta_r: f64,
+    /// Applied θ0 [rad].
+    pub theta_0: f64,
+    /// Applied β_m [N].
+    pub beta_m: [f64; 4],
+    /// Monitored k_θ,r [N/rad].
+    pub monitored_k_theta_r: f64,
+    /// Monitored θ0 [rad].
+    pub monitored_theta_0: f64,
+    /// Monitored β_m [N].
+    pub monitored_beta_m: [f64; 4],
+    /// 1 when the predictor is warm.
+    pub warm: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+impl EstimateMsg {
+    /// Wraps an estimate with the stamps it was computed from.
+    pub fn new(
+        stamp: u64,
+        sensor_stamp: u64,
+        force_stamp: u64,
+        generation: u64,
+        e: &control::Estimate,
+    ) -> Self {
+        EstimateMsg {
+            stamp,
+            sensor_stamp,
+            force_stamp,
+            generation,
+            theta_w_pred: e.theta_w_pred,
+            theta_w_dot_pred: e.theta_w_dot_pred,
+            theta_w_ddot_pred: e.theta_w_ddot_pred,
+            theta_w_dot: e.theta_w_dot,
+            tau_pred: e.tau_pred,
+            k_theta_r: e.k_theta_r,
+            theta_0: e.theta_0,
+            beta_m: e.beta_m,
+            monitored_k_theta_r: e.monitored_k_theta_r,
+            monitored_theta_0: e.monitored_theta_0,
+            monitored_beta_m: e.monitored_beta_m,
+            warm: e.warm as u8,
+            _pad: [0; 7],
+        }
+    }
+
+    /// The control crate's view of it.
+    pub fn estimate(&self) -> control::Estimate {
+        control::Estimate {
+            theta_w_pred: self.theta_w_pred,
+            theta_w_dot_pred: self.theta_w_dot_pred,
+            theta_w_ddot_pred: self.theta_w_ddot_pred,
+            theta_w_dot: self.theta_w_dot,
+            tau_pred: self.tau_pred,
+            k_theta_r: self.k_theta_r,
+            theta_0: self.theta_0,
+            beta_m: self.beta_m,
+            monitored_k_theta_r: self.monitored_k_theta_r,
+            monitored_theta_0: self.monitored_theta_0,
+            monitored_beta_m: self.monitored_beta_m,
+            warm: self.warm == 1,
+        }
+    }
+}
+
+/// The controller's shaft command for cycle `stamp` (`winch/i/servo_cmd`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::ServoCmd.v1")]
+#[repr(C)]
+pub struct ServoCmd {
+    /// Cycle k.
+    pub stamp: u64,
+    /// Stamp of the sensor sample consumed.
+    pub sensor_stamp: u64,
+    /// Stamp of the force command consumed.
+    pub force_stamp: u64,
+    /// Stamp of the estimate consumed (`NO_STAMP`: none, offline parameters).
+    pub estimate_stamp: u64,
+    /// Generation of that estimate.
+    pub estimate_generation: u64,
+    /// θ_c [rad].
+    pub theta_c: f64,
+    /// 1 if the controller held its last command instead of computing one.
+    pub held: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+/// What the servo driver puts on the (fake) bus for a drive (`winch/i/bus_tx`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::DriveCmd.v1")]
+#[repr(C)]
+pub struct DriveCmd {
+    /// Cycle k.
+    pub stamp: u64,
+    /// Target position after the driver's step and rate limits [rad].
+    pub theta_target: f64,
+    /// 1 if the driver limited the command.
+    pub limited: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+/// A drive's feedback on the bus (`winch/i/bus_rx`), and the driver's report of it
+/// (`winch/i/servo_state`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::DriveState.v1")]
+#[repr(C)]
+pub struct DriveState {
+    /// Cycle k.
+    pub stamp: u64,
+    /// Actual position θs [rad].
+    pub theta_actual: f64,
+    /// Target the drive is tracking [rad].
+    pub theta_target: f64,
+}
+
+/// The simulator's truth for a winch at a cycle (`winch/i/truth`, fake hardware only).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Truth.v1")]
+#[repr(C)]
+pub struct TruthMsg {
+    /// Cycle k.
+    pub stamp: u64,
+    /// True cable force [N].
+    pub f: f64,
+    /// True drum angle [rad].
+    pub theta_w: f64,
+    /// True shaft angle [rad].
+    pub theta_s: f64,
+    /// Shaft command at the servo input [rad].
+    pub theta_c_applied: f64,
+    /// Realtime: how late the cycle was released against the wall-clock schedule
+    /// [µs]; 0 in lockstep (wall-clock facts stay out of a lockstep log).
+    pub release_lateness_us: f64,
+    /// 1 if the master found no command for this cycle in time (lockstep deadline or
+    /// realtime miss).
+    pub missed: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+/// In a replay, which inputs a process consumes for cycle `stamp` (`winch/i/plan/...`):
+/// the stamps its recorded output names.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Plan.v1")]
+#[repr(C)]
+pub struct Plan {
+    /// Cycle k of the output.
+    pub stamp: u64,
+    /// Sensor sample to consume.
+    pub sensor_stamp: u64,
+    /// Force command to consume.
+    pub force_stamp: u64,
+    /// Estimate to consume (controller; `NO_STAMP`: none).
+    pub estimate_stamp: u64,
+}
+
+/// The logger's progress (`log/ack`): every cycle up to `stamp` is written.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::LogAck.v1")]
+#[repr(C)]
+pub struct LogAck {
+    /// Last cycle written.
+    pub stamp: u64,
+}
+
+/// A process's sign of life (`health/heartbeat`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Heartbeat.v1")]
+#[repr(C)]
+pub struct Heartbeat {
+    /// OS process id.
+    pub pid: u32,
+    /// Which service (see [`ServiceKind`]).
+    pub kind: u8,
+    /// Winch index, or 255 for a deployment-wide service.
+    pub winch: u8,
+    /// Padding.
+    pub _pad: [u8; 2],
+    /// Last cycle handled.
+    pub cycle: u64,
+    /// Cycles handled late (deadline missed) so far.
+    pub late: u64,
+}
+
+/// The services of a deployment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[repr(u8)]
+pub enum ServiceKind {
+    /// The simulated world and drives.
+    FakeHardware = 0,
+    /// Sensor acquisition.
+    SensorAcq = 1,
+    /// Prediction and estimation, one per winch.
+    Estimator = 2,
+    /// Force controller, one per winch.
+    WinchController = 3,
+    /// Servo bus driver.
+    ServoDriver = 4,
+    /// Run log.
+    Logger = 5,
+    /// Target forces.
+    OuterLoop = 6,
+    /// Process supervisor.
+    Supervisor = 7,
+}
+
+impl ServiceKind {
+    /// Every service, in start order.
+    pub const ALL: [ServiceKind; 8] = [
+        ServiceKind::Supervisor,
+        ServiceKind::Logger,
+        ServiceKind::FakeHardware,
+        ServiceKind::SensorAcq,
+        ServiceKind::OuterLoop,
+        ServiceKind::Estimator,
+        ServiceKind::WinchController,
+        ServiceKind::ServoDriver,
+    ];
+
+    /// The binary's name.
+    pub fn binary(self) -> &'static str {
+        match self {
+            ServiceKind::FakeHardware => "fake-hardware",
+            ServiceKind::SensorAcq => "sensor-acq",
+            ServiceKind::Estimator => "estimator",
+            ServiceKind::WinchController => "winch-controller",
+            ServiceKind::ServoDriver => "servo-driver",
+            ServiceKind::Logger => "logger",
+            ServiceKind::OuterLoop => "outer-loop",
+            ServiceKind::Supervisor => "supervisor",
+        }
+    }
+
+    /// Whether there is one per winch.
+    pub fn per_winch(self) -> bool {
+        matches!(
+            self,
+            ServiceKind::Estimator | ServiceKind::WinchController | ServiceKind::ServoDriver
+        )
+    }
+
+    /// From the heartbeat's byte.
+    pub fn from_u8(b: u8) -> Option<Self> {
+        ServiceKind::ALL.into_iter().find(|k| *k as u8 == b)
+    }
+}
+
+/// Service names. Every deployment has its own iceoryx2 prefix and root path, so
+/// the names need not carry the deployment.
+pub mod topic {
+    /// The master's clock.
+    pub const TICK: &str = "clock/tick";
+    /// Logger progress.
+    pub const LOG_ACK: &str = "log/ack";
+    /// Heartbeats.
+    pub const HEARTBEAT: &str = "health/heartbeat";
+
+    /// `winch/{i}/{leaf}`.
+    pub fn winch(i: usize, leaf: &str) -> String {
+        format!("winch/{i}/{leaf}")
+    }
+
+    /// Leaf names of the per-winch topics.
+    pub const DAQ: &str = "daq";
+    /// Sensor sample.
+    pub const SENSOR: &str = "sensor";
+    /// Target force.
+    pub const FORCE_CMD: &str = "force_cmd";
+    /// Estimate.
+    pub const ESTIMATE: &str = "estimate";
+    /// Shaft command.
+    pub const SERVO_CMD: &str = "servo_cmd";
+    /// Driver → drive.
+    pub const BUS_TX: &str = "bus_tx";
+    /// Drive → driver.
+    pub const BUS_RX: &str = "bus_rx";
+    /// Driver's report.
+    pub const SERVO_STATE: &str = "servo_state";
+    /// Simulator truth.
+    pub const TRUTH: &str = "truth";
+    /// Replay plan of the estimator.
+    pub const PLAN_ESTIMATOR: &str = "plan/estimator";
+    /// Replay plan of the controller.
+    pub const PLAN_CONTROLLER: &str = "plan/controller";
+}
+
+/// One record of the run log: every message of a cycle, tagged with its topic.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum LogEntry {
+    /// A clock tick.
+    Tick(Tick),
+    /// A sensor sample of winch `.0`.
+    Sensor(u8, Sensor),
+    /// A force command.
+    ForceCmd(u8, ForceCmd),
+    /// An estimate.
+    Estimate(u8, EstimateMsg),
+    /// A servo command.
+    ServoCmd(u8, ServoCmd),
+    /// The driver's report.
+    ServoState(u8, DriveState),
+    /// Simulator truth.
+    Truth(u8, TruthMsg),
+}
+
+impl LogEntry {
+    /// The cycle stamp of the entry.
+    pub fn stamp(&self) -> u64 {
+        match self {
+            LogEntry::Tick(m) => m.stamp,
+            LogEntry::Sensor(_, m) => m.stamp,
+            LogEntry::ForceCmd(_, m) => m.stamp,
+            LogEntry::Estimate(_, m) => m.stamp,
+            LogEntry::ServoCmd(_, m) => m.stamp,
+            LogEntry::ServoState(_, m) => m.stamp,
+            LogEntry::Truth(_, m) => m.stamp,
+        }
+    }
+
+    /// A total order within a cycle (topic, then winch), so that a lockstep log does
+    /// not depend on arrival order.
+    pub fn order_key(&self) -> (u64, u8, u8) {
+        let (topic, winch) = match self {
+            LogEntry::Tick(_) => (0, 0),
+            LogEntry::Sensor(i, _) => (1, *i),
+            LogEntry::ForceCmd(i, _) => (2, *i),
+            LogEntry::Estimate(i, _) => (3, *i),
+            LogEntry::ServoCmd(i, _) => (4, *i),
+            LogEntry::ServoState(i, _) => (5, *i),
+            LogEntry::Truth(i, _) => (6, *i),
+        };
+        (self.stamp(), topic, winch)
+    }
+
+    /// The topic's name for reports.
+    pub fn topic(&self) -> &'static str {
+        match self {
+            LogEntry::Tick(_) => topic::TICK,
+            LogEntry::Sensor(..) => topic::SENSOR,
+            LogEntry::ForceCmd(..) => topic::FORCE_CMD,
+            LogEntry::Estimate(..) => topic::ESTIMATE,
+            LogEntry::ServoCmd(..) => topic::SERVO_CMD,
+            LogEntry::ServoState(..) => topic::SERVO_STATE,
+            LogEntry::Truth(..) => topic::TRUTH,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use iceoryx2::prelude::ZeroCopySend;
+
+    #[test]
+    fn type_names_are_fixed_and_versioned() {
+        // processes built separately must agree on these
+        unsafe {
+            assert_eq!(Sensor::type_name(), "winch::Sensor.v1");
+            assert_eq!(EstimateMsg::type_name(), "winch::Estimate.v1");
+            assert_eq!(ServoCmd::type_name(), "winch::ServoCmd.v1");
+        }
+    }
+
+    #[test]
+    fn estimate_round_trips_through_the_wire_form() {
+        let e = control::Estimate {
+            theta_w_pred: 1.0,
+            theta_w_dot_pred: 2.0,
+            theta_w_ddot_pred: 3.0,
+            theta_w_dot: 4.0,
+            tau_pred: 0.015,
+            k_theta_r: 8.2,
+            theta_0: 0.3,
+            beta_m: [0.1, 0.2, 0.3, 0.4],
+            monitored_k_theta_r: 8.1,
+            monitored_theta_0: 0.31,
+            monitored_beta_m: [0.5, 0.6, 0.7, 0.8],
+            warm: true,
+        };
+        let m = EstimateMsg::new(7, 7, 6, 1, &e);
+        assert_eq!(m.estimate(), e);
+    }
+
+    #[test]
+    fn field_differences_are_named_bit_for_bit() {
+        let a = ServoCmd {
+            theta_c: 1.0,
+            ..ServoCmd::default()
+        };
+        assert!(a.first_difference(&a).is_none());
+        let b = ServoCmd {
+            theta_c: 1.0 + f64::EPSILON,
+            ..a
+        };
+        assert_eq!(a.first_difference(&b).unwrap().0, "theta_c");
+        let n = ServoCmd {
+            theta_c: f64::NAN,
+            ..a
+        };
+        assert!(
+            n.first_difference(&n).is_none(),
+            "NaN equals itself bit for bit"
+        );
+    }
+
+    #[test]
+    fn entries_order_by_stamp_then_topic_then_winch() {
+        let a = LogEntry::Sensor(
+            1,
+            Sensor {
+                stamp: 3,
+                ..Sensor::default()
+            },
+        );
+        let b = LogEntry::Sensor(
+            0,
+            Sensor {
+                stamp: 3,
+                ..Sensor::default()
+            },
+        );
+        let c = LogEntry::Tick(Tick {
+            stamp: 4,
+            ..Tick::default()
+        });
+        let mut v = vec![c, a, b];
+        v.sort_by_key(|e| e.order_key());
+        assert_eq!(v, vec![b, a, c]);
+    }
+}
+
+/// A message of a cycle.
+pub trait Stamped {
+    /// Its cycle.
+    fn stamp(&self) -> u64;
+}
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(impl Stamped for $t { fn stamp(&self) -> u64 { self.stamp } })*};
+}
+stamped!(
+    Tick,
+    Daq,
+    Sensor,
+    ForceCmd,
+    EstimateMsg,
+    ServoCmd,
+    DriveCmd,
+    DriveState,
+    TruthMsg,
+    LogAck,
+    Plan
+);
+
+/// The first field in which two messages differ (f64 compared bit for bit).
+pub trait FieldDiff {
+    /// `None` when identical.
+    fn first_difference(&self, other: &Self) -> Option<(&'static str, String, String)>;
+}
+
+macro_rules! field_diff {
+    ($t:ty { $($f:ident),* }) => {
+        impl FieldDiff for $t {
+            fn first_difference(&self, o: &Self) -> Option<(&'static str, String, String)> {
+                $(
+                    if !same(&self.$f, &o.$f) {
+                        return Some((stringify!($f), format!("{:?}", self.$f), format!("{:?}", o.$f)));
+                    }
+                )*
+                None
+            }
+        }
+    };
+}
+
+/// Bit-for-bit equality of message fields.
+trait Same {
+    fn same_as(&self, o: &Self) -> bool;
+}
+impl Same for f64 {
+    fn same_as(&self, o: &Self) -> bool {
+        self.to_bits() == o.to_bits()
+    }
+}
+impl Same for u64 {
+    fn same_as(&self, o: &Self) -> bool {
+        self == o
+    }
+}
+impl Same for u8 {
+    fn same_as(&self, o: &Self) -> bool {
+        self == o
+    }
+}
+impl Same for [f64; 4] {
+    fn same_as(&self, o: &Self) -> bool {
+        self.iter().zip(o).all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+}
+fn same<T: Same>(a: &T, b: &T) -> bool {
+    a.same_as(b)
+}
+
+field_diff!(EstimateMsg {
+    stamp,
+    sensor_stamp,
+    force_stamp,
+    generation,
+    theta_w_pred,
+    theta_w_dot_pred,
+    theta_w_ddot_pred,
+    theta_w_dot,
+    tau_pred,
+    k_theta_r,
+    theta_0,
+    beta_m,
+    monitored_k_theta_r,
+    monitored_theta_0,
+    monitored_beta_m,
+    warm
+});
+field_diff!(ServoCmd {
+    stamp,
+    sensor_stamp,
+    force_stamp,
+    estimate_stamp,
+    estimate_generation,
+    theta_c,
+    held
+});

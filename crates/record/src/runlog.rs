@@ -1,0 +1,363 @@
+//! A run log of the stack read as what it means: per winch, one row per cycle
+//! (`t, θ_c, θ_s, θ_w, f, f_c`), the result figures, the CSV export, and what
+//! `winch log info` prints.
+
+use crate::{Damage, LogReader, RecordError};
+use msgs::LogEntry;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One cycle of one winch.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Row {
+    /// Cycle.
+    pub stamp: u64,
+    /// Cycle start [s].
+    pub t: f64,
+    /// Shaft command [rad] (NaN where the controller held or none was logged).
+    pub theta_c: f64,
+    /// Measured shaft angle [rad].
+    pub theta_s: f64,
+    /// Measured drum angle [rad].
+    pub theta_w: f64,
+    /// Measured force [N].
+    pub f: f64,
+    /// Target force at the sample instant [N].
+    pub f_c: f64,
+}
+
+/// A run log, read.
+#[derive(Clone, Debug, Default)]
+pub struct RunLog {
+    /// The deployment's name.
+    pub name: String,
+    /// lockstep or realtime.
+    pub mode: String,
+    /// Seed.
+    pub seed: u64,
+    /// Segment number of this file.
+    pub segment: u32,
+    /// Services and versions.
+    pub services: Vec<(String, String)>,
+    /// Every entry, in file order.
+    pub entries: Vec<LogEntry>,
+    /// Damaged frames.
+    pub damaged: Vec<Damage>,
+    /// Where a torn tail starts, if the file ends inside a frame.
+    pub torn_tail: Option<u64>,
+    /// Size in bytes.
+    pub bytes: u64,
+}
+
+/// Reads a run log, tolerant of damage.
+pub fn read(path: &Path) -> Result<RunLog, RecordError> {
+    let r = LogReader::open(path)?;
+    let h = r.header().clone();
+    let mut log = RunLog {
+        name: h.deployment_name,
+        mode: h.mode,
+        seed: h.seed,
+        segment: h.segment,
+        services: h
+            .services
+            .into_iter()
+            .map(|s| (s.name, s.version))
+            .collect(),
+        bytes: r.bytes().len() as u64,
+        ..RunLog::default()
+    };
+    let mut frames = r.frames::<LogEntry>();
+    for f in frames.by_ref() {
+        match f {
+            Ok(f) => log.entries.push(f.value),
+            Err(Damage::Torn { offset }) => log.torn_tail = Some(offset),
+            Err(d) => log.damaged.push(d),
+        }
+    }
+    if log.torn_tail.is_none() {
+        log.torn_tail = frames.torn_tail().map(|t| t.offset);
+    }
+    Ok(log)
+}
+
+impl RunLog {
+    /// The winches that appear.
+    pub fn winches(&self) -> Vec<u8> {
+        let mut w: Vec<u8> = self
+            .entries
+            .iter()
+            .filter_map(|e| match e {
+                LogEntry::Sensor(i, _) => Some(*i),
+                _ => None,
+            })
+            .collect();
+        w.sort_unstable();
+        w.dedup();
+        w
+    }
+
+    /// One row per cycle of winch `w` that has a sensor sample.
+    pub fn rows(&self, w: u8) -> Vec<Row> {
+        let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
+        let mut times: BTreeMap<u64, f64> = BTreeMap::new();
+        for e in &self.entries {
+            match e {
+                LogEntry::Tick(t) => {
+                    times.insert(t.stamp, t.t);
+                }
+                LogEntry::Sensor(i, s) if *i == w => {
+                    let r = rows.entry(s.stamp).or_default();
+                    r.stamp = s.stamp;
+                    r.theta_s = s.theta_s;
+                    r.theta_w = s.theta_w;
+                    r.f = s.f;
+                }
+                _ => {}
+            }
+        }
+        for r in rows.values_mut() {
+            r.theta_c = f64::NAN;
+            r.f_c = f64::NAN;
+            r.t = times.get(&r.stamp).copied().unwrap_or(f64::NAN);
+        }
+        for e in &self.entries {
+            match e {
+                LogEntry::ServoCmd(i, c) if *i == w => {
+                    if let Some(r) = rows.get_mut(&c.stamp) {
+                        r.theta_c = c.theta_c;
+                    }
+                }
+                LogEntry::ForceCmd(i, c) if *i == w => {
+                    if let Some(r) = rows.get_mut(&c.stamp) {
+                        r.f_c = c.f_c_at_sample;
+                    }
+                }
+                _ => {}
+            }
+        }
+        rows.into_values().collect()
+    }
+
+    /// Cycles the master found no command for in time.
+    pub fn missed(&self) -> u64 {
+        self.entries
+            .iter()
+            .filter(|e| matches!(e, LogEntry::Truth(_, t) if t.missed == 1))
+            .count() as u64
+    }
+
+    /// Release lateness of every cycle [µs] (realtime runs; zeros in lockstep).
+    pub fn lateness_us(&self) -> Vec<f64> {
+        self.entries
+            .iter()
+            .filter_map(|e| match e {
+                LogEntry::Truth(0, t) => Some(t.release_lateness_us),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Stamps of the first and last cycle, and gaps (missing cycles) between.
+    pub fn span(&self) -> Option<Span> {
+        let mut stamps: Vec<u64> = self
+            .entries
+            .iter()
+            .filter_map(|e| match e {
+                LogEntry::Tick(t) => Some(t.stamp),
+                _ => None,
+            })
+            .collect();
+        stamps.sort_unstable();
+        stamps.dedup();
+        let (&first, &last) = (stamps.first()?, stamps.last()?);
+        let gaps = stamps
+            .windows(2)
+            .filter(|w| w[1] > w[0] + 1)
+            .map(|w| (w[0] + 1, w[1] - 1))
+            .collect();
+        Some(Span { first, last, gaps })
+    }
+}
+
+/// The cycles a log covers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Span {
+    /// First cycle.
+    pub first: u64,
+    /// Last cycle.
+    pub last: u64,
+    /// Missing cycles between, as inclusive ranges.
+    pub gaps: Vec<(u64, u64)>,
+}
+
+/// What a run achieved, for one winch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WinchResult {
+    /// Winch index.
+    pub winch: u8,
+    /// MAE_f* (6) [N].
+    pub mae_n: f64,
+    /// max |f' − f_c| with f' filtered at 10 Hz [N].
+    pub max_abs_error_n: f64,
+}
+
+/// The result lines of `winch up`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSummary {
+    /// Simulated time covered [s].
+    pub duration_s: f64,
+    /// Cycles logged.
+    pub cycles: u64,
+    /// Deadline misses.
+    pub missed: u64,
+    /// Release lateness p50, p99 and max [µs].
+    pub lateness_us: [f64; 3],
+    /// Per winch.
+    pub winches: Vec<WinchResult>,
+}
+
+/// Seconds skipped at the start of a run for its figures (start-up transient).
+pub const SETTLE_S: f64 = 2.0;
+
+/// MAE_f* and the max error of rows (after [`SETTLE_S`]).
+pub fn tracking(rows: &[Row]) -> Option<(f64, f64)> {
+    let rows: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.t >= SETTLE_S && r.f.is_finite() && r.f_c.is_finite())
+        .collect();
+    if rows.len() < 10 {
+        return None;
+    }
+    let dt = (rows[rows.len() - 1].t - rows[0].t) / (rows.len() - 1) as f64;
+    let f: Vec<f64> = rows.iter().map(|r| r.f).collect();
+    let fc: Vec<f64> = rows.iter().map(|r| r.f_c).collect();
+    let mae = control::mae_f_star(&f, &fc, 1.0 / dt).ok()?;
+    let f10 = dsp::filtfilt(2, 10.0, 1.0 / dt, &f).ok()?;
+    let max = f10
+        .iter()
+        .zip(&fc)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    Some((mae, max))
+}
+
+/// The result of a run log.
+pub fn summarize(log: &RunLog) -> RunSummary {
+    let mut winches = vec![];
+    let mut duration_s = 0.0;
+    let mut cycles = 0;
+    for w in log.winches() {
+        let rows = log.rows(w);
+        if let (Some(a), Some(b)) = (rows.first(), rows.last()) {
+            duration_s = b.t - a.t;
+            cycles = rows.len() as u64;
+        }
+        if let Some((mae_n, max_abs_error_n)) = tracking(&rows) {
+            winches.push(WinchResult {
+                winch: w,
+                mae_n,
+                max_abs_error_n,
+            });
+        }
+    }
+    let mut late = log.lateness_us();
+    late.sort_by(|a, b| a.total_cmp(b));
+    let q = |p: f64| {
+        late.get(((late.len() as f64 - 1.0) * p).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    RunSummary {
+        duration_s,
+        cycles,
+        missed: log.missed(),
+        lateness_us: [q(0.5), q(0.99), late.last().copied().unwrap_or(0.0)],
+        winches,
+    }
+}
+
+/// The CSV of one winch: header `t,theta_c,theta_s,theta_w,f,f_c`, one row per cycle.
+pub fn csv(rows: &[Row]) -> String {
+    let mut s = String::with_capacity(rows.len() * 96 + 40);
+    s.push_str("t,theta_c,theta_s,theta_w,f,f_c\n");
+    for r in rows {
+        // shortest round-trip formatting: the export reads back exactly
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            r.t, r.theta_c, r.theta_s, r.theta_w, r.f, r.f_c
+        );
+    }
+    s
+}
+
+/// What `winch log info` prints.
+pub fn info(log: &RunLog, path: &Path) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "log        {}", path.display());
+    let _ = writeln!(
+        s,
+        "deployment {} ({} mode, seed {}, segment {})",
+        log.name, log.mode, log.seed, log.segment
+    );
+    let services: Vec<String> = log
+        .services
+        .iter()
+        .map(|(n, v)| format!("{n} {v}"))
+        .collect();
+    let _ = writeln!(s, "services   {}", services.join(", "));
+    let mut topics: BTreeMap<&str, u64> = BTreeMap::new();
+    for e in &log.entries {
+        *topics.entry(e.topic()).or_default() += 1;
+    }
+    let t: Vec<String> = topics.iter().map(|(k, v)| format!("{k} ({v})")).collect();
+    let _ = writeln!(s, "topics     {}", t.join(", "));
+    let _ = writeln!(s, "winches    {:?}", log.winches());
+    match log.span() {
+        Some(Span {
+            first: a,
+            last: b,
+            gaps,
+        }) => {
+            let times: Vec<f64> = log
+                .entries
+                .iter()
+                .filter_map(|e| match e {
+                    LogEntry::Tick(t) => Some(t.t),
+                    _ => None,
+                })
+                .collect();
+            let t0 = times.iter().cloned().fold(f64::INFINITY, f64::min);
+            let t1 = times.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let _ = writeln!(
+                s,
+                "cycles     {a}..={b} ({} cycles), t {t0:.3}..{t1:.3} s",
+                b - a + 1
+            );
+            if gaps.is_empty() {
+                let _ = writeln!(s, "gaps       none");
+            } else {
+                let g: Vec<String> = gaps.iter().map(|(x, y)| format!("{x}..={y}")).collect();
+                let _ = writeln!(s, "gaps       {}", g.join(", "));
+            }
+        }
+        None => {
+            let _ = writeln!(s, "cycles     none");
+        }
+    }
+    let _ = writeln!(s, "misses     {}", log.missed());
+    let _ = writeln!(s, "frames     {} ({} bytes)", log.entries.len(), log.bytes);
+    for d in &log.damaged {
+        let _ = writeln!(s, "damaged    {d}");
+    }
+    match log.torn_tail {
+        Some(o) => {
+            let _ = writeln!(s, "torn tail  at byte {o} (the writer stopped mid-frame; everything before is intact)");
+        }
+        None => {
+            let _ = writeln!(s, "torn tail  none");
+        }
+    }
+    s
+}

@@ -1,0 +1,292 @@
+//! What every service of the stack shares: its command line, the deployment file,
+//! the iceoryx2 node in the deployment's own namespace, typed publish/subscribe ports
+//! with wake-up events, a wait on several inputs, heartbeats, shutdown on
+//! SIGINT/SIGTERM, and tracing. A service is a thin `main` over these.
+
+pub mod deployment;
+pub mod inbox;
+pub mod ports;
+
+pub use deployment::{Deployment, DeploymentError, Mode};
+pub use inbox::Inbox;
+pub use ports::{Inputs, Pub, Sub};
+
+use iceoryx2::prelude::*;
+use msgs::{Heartbeat, ServiceKind};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Environment variable with the iceoryx2 file prefix of the deployment.
+pub const ENV_PREFIX: &str = "WINCH_IOX_PREFIX";
+/// Environment variable with the iceoryx2 root path of the deployment.
+pub const ENV_ROOT: &str = "WINCH_IOX_ROOT";
+
+/// A service's failure: one line, then a non-zero exit.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Fatal(pub String);
+
+impl Fatal {
+    /// Builds from anything printable.
+    pub fn new(msg: impl Into<String>) -> Self {
+        Fatal(msg.into())
+    }
+}
+
+/// The command line every service takes: `--config FILE [--winch N] [--log FILE]`.
+#[derive(Clone, Debug)]
+pub struct Args {
+    /// Deployment file.
+    pub config: PathBuf,
+    /// Winch index, for per-winch services.
+    pub winch: Option<usize>,
+    /// Output file, for the logger.
+    pub log: Option<PathBuf>,
+    /// Estimator generation, for the estimator.
+    pub generation: u64,
+    /// Consume inputs as a replay plan says (estimator, controller).
+    pub replay: bool,
+}
+
+impl Args {
+    /// Parses the process's arguments.
+    pub fn parse(kind: ServiceKind) -> Result<Args, Fatal> {
+        Self::parse_from(kind, std::env::args().skip(1))
+    }
+
+    /// Parses arguments (without the program name).
+    pub fn parse_from(
+        kind: ServiceKind,
+        args: impl IntoIterator<Item = String>,
+    ) -> Result<Args, Fatal> {
+        let name = kind.binary();
+        let mut config = None;
+        let mut winch = None;
+        let mut log = None;
+        let mut generation = 1;
+        let mut replay = false;
+        let mut it = args.into_iter();
+        while let Some(a) = it.next() {
+            let mut value = |flag: &str| {
+                it.next()
+                    .ok_or_else(|| Fatal(format!("{name}: {flag} needs a value")))
+            };
+            match a.as_str() {
+                "--config" => config = Some(PathBuf::from(value("--config")?)),
+                "--winch" => {
+                    let v = value("--winch")?;
+                    winch = Some(v.parse::<usize>().map_err(|_| {
+                        Fatal(format!("{name}: --winch `{v}` is not a winch index"))
+                    })?);
+                }
+                "--log" => log = Some(PathBuf::from(value("--log")?)),
+                "--generation" => {
+                    let v = value("--generation")?;
+                    generation = v.parse::<u64>().map_err(|_| {
+                        Fatal(format!("{name}: --generation `{v}` is not a number"))
+                    })?;
+                }
+                "--replay" => replay = true,
+                other => return Err(Fatal(format!("{name}: unknown argument `{other}`"))),
+            }
+        }
+        let config = config.ok_or_else(|| {
+            Fatal(format!(
+                "{name}: missing --config FILE (the deployment, e.g. config/single.toml)"
+            ))
+        })?;
+        if kind.per_winch() && winch.is_none() {
+            return Err(Fatal(format!("{name}: missing --winch N")));
+        }
+        Ok(Args {
+            config,
+            winch,
+            log,
+            generation,
+            replay,
+        })
+    }
+}
+
+/// A running service: its deployment, node, shutdown flag and heartbeat.
+pub struct Service {
+    /// Which service.
+    pub kind: ServiceKind,
+    /// Its arguments.
+    pub args: Args,
+    /// The deployment.
+    pub deployment: Deployment,
+    /// The deployment file's text (for the log header).
+    pub deployment_text: String,
+    /// The iceoryx2 node.
+    pub node: Node<ipc::Service>,
+    stop: Arc<AtomicBool>,
+    heartbeat: Pub<Heartbeat>,
+    beat: Heartbeat,
+}
+
+impl Service {
+    /// Starts a service: arguments, deployment, tracing, signals, node, heartbeat.
+    pub fn start(kind: ServiceKind) -> Result<Service, Fatal> {
+        let args = Args::parse(kind)?;
+        Self::start_with(kind, args)
+    }
+
+    /// Starts a service with given arguments.
+    pub fn start_with(kind: ServiceKind, args: Args) -> Result<Service, Fatal> {
+        let name = kind.binary();
+        let (deployment, deployment_text) =
+            Deployment::load(&args.config).map_err(|e| Fatal(format!("{name}: {e}")))?;
+        if let Some(w) = args.winch {
+            if w >= deployment.winches() {
+                return Err(Fatal(format!(
+                    "{name}: --winch {w}: the deployment has {} winch(es)",
+                    deployment.winches()
+                )));
+            }
+        }
+        init_tracing();
+        let stop = Arc::new(AtomicBool::new(false));
+        {
+            let stop = stop.clone();
+            // a second handler (tests run several services in one process) is fine
+            let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+        }
+        let node = create_node(name).map_err(|e| Fatal(format!("{name}: {e}")))?;
+        let heartbeat =
+            Pub::new(&node, msgs::topic::HEARTBEAT).map_err(|e| Fatal(format!("{name}: {e}")))?;
+        let beat = Heartbeat {
+            pid: std::process::id(),
+            kind: kind as u8,
+            winch: args.winch.map_or(255, |w| w as u8),
+            ..Heartbeat::default()
+        };
+        Ok(Service {
+            kind,
+            args,
+            deployment,
+            deployment_text,
+            node,
+            stop,
+            heartbeat,
+            beat,
+        })
+    }
+
+    /// This service's winch (per-winch services).
+    pub fn winch(&self) -> usize {
+        self.args.winch.unwrap_or(0)
+    }
+
+    /// Whether SIGINT/SIGTERM asked it to stop.
+    pub fn stopping(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+
+    /// Publishes a heartbeat for cycle `cycle`.
+    pub fn beat(&mut self, cycle: u64, late: u64) {
+        self.beat.cycle = cycle;
+        self.beat.late = late;
+        let _ = self.heartbeat.send(&self.beat);
+    }
+
+    /// A publisher on a topic of this deployment.
+    pub fn publisher<T: ports::Payload>(&self, topic: &str) -> Result<Pub<T>, Fatal> {
+        Pub::new(&self.node, topic).map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())))
+    }
+
+    /// A subscriber on a topic of this deployment.
+    pub fn subscriber<T: ports::Payload>(&self, topic: &str) -> Result<Sub<T>, Fatal> {
+        Sub::new(&self.node, topic).map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())))
+    }
+}
+
+/// The iceoryx2 configuration of this deployment: its own prefix and root path from
+/// the environment (set by the supervisor, or by a test), so that deployments and
+/// parallel tests never share a namespace.
+pub fn iceoryx_config() -> Result<Config, String> {
+    let mut cfg = Config::default();
+    if let Ok(prefix) = std::env::var(ENV_PREFIX) {
+        cfg.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|e| format!("{ENV_PREFIX}=`{prefix}` is not a valid file prefix: {e:?}"))?;
+    }
+    if let Ok(root) = std::env::var(ENV_ROOT) {
+        let mut root = root;
+        if !root.ends_with('/') {
+            root.push('/');
+        }
+        std::fs::create_dir_all(&root)
+            .map_err(|e| format!("{ENV_ROOT}=`{root}`: cannot create: {e}"))?;
+        let path = iceoryx2::prelude::Path::new(root.as_bytes())
+            .map_err(|e| format!("{ENV_ROOT}=`{root}` is not a valid path: {e:?}"))?;
+        cfg.global.set_root_path(&path);
+    }
+    Ok(cfg)
+}
+
+/// A node in this deployment's namespace; signals are left to the service.
+pub fn create_node(name: &str) -> Result<Node<ipc::Service>, String> {
+    let cfg = iceoryx_config()?;
+    let node_name = NodeName::new(name).map_err(|e| format!("bad node name `{name}`: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("cannot create the iceoryx2 node: {e:?}"))
+}
+
+/// Removes what dead nodes of this deployment left in shared memory; returns how
+/// many were cleaned.
+pub fn cleanup_dead_nodes() -> Result<usize, String> {
+    let cfg = iceoryx_config()?;
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| format!("cannot list iceoryx2 nodes: {e:?}"))?;
+    let n = dead.len();
+    for view in dead {
+        let _ = view.try_remove_stale_resources();
+    }
+    Ok(n)
+}
+
+/// Logs to stderr, filtered by `RUST_LOG` (default `warn`), once per process.
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+}
+
+/// The `main` of every service: runs `body`, prints a failure as one line, exits
+/// non-zero on failure.
+pub fn main_of(body: impl FnOnce() -> Result<(), Fatal>) -> std::process::ExitCode {
+    match body() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Removes the deployment's last shared-memory file, iceoryx2's node counter, once no
+/// process of the deployment runs any more (the supervisor's last act): a stopped
+/// deployment leaves nothing in /dev/shm.
+pub fn remove_domain_leftovers() -> Result<(), String> {
+    let cfg = iceoryx_config()?;
+    // SAFETY: called by the supervisor after every process of this deployment's own
+    // namespace (its unique prefix) has exited and its own node is dropped
+    unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }
+        .map(|_| ())
+        .map_err(|e| format!("cannot remove the node counter: {e:?}"))
+}

@@ -1,0 +1,205 @@
+//! Typed ports: a publisher with the notifier that wakes its subscribers, and a
+//! subscriber with the listener it wakes on. Every topic is a publish-subscribe
+//! service and an event service of the same name, opened with the same settings by
+//! everyone (so that any process may come first).
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+/// What can travel on a topic.
+pub trait Payload: Debug + Copy + ZeroCopySend + 'static {}
+impl<T: Debug + Copy + ZeroCopySend + 'static> Payload for T {}
+
+/// Samples a subscriber can hold before the oldest is overwritten (safe overflow):
+/// enough for the logger to fall behind by this many cycles.
+pub const BUFFER: usize = 512;
+/// Most publishers and subscribers per topic (hot-swap and restarts need spares).
+pub const MAX_PORTS: usize = 16;
+/// Most nodes per service.
+pub const MAX_NODES: usize = 64;
+
+fn service_name(topic: &str) -> Result<ServiceName, String> {
+    ServiceName::new(topic).map_err(|e| format!("bad service name `{topic}`: {e:?}"))
+}
+
+/// Retries `open_or_create` while another process is creating the same service.
+fn retry<T, E: Debug>(what: &str, mut f: impl FnMut() -> Result<T, E>) -> Result<T, String> {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        match f() {
+            Ok(v) => return Ok(v),
+            Err(e) if Instant::now() < deadline => {
+                tracing::debug!("{what}: {e:?}, retrying");
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            Err(e) => return Err(format!("{what}: {e:?}")),
+        }
+    }
+}
+
+fn event_service(
+    node: &Node<ipc::Service>,
+    topic: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
+    let name = service_name(topic)?;
+    retry(&format!("cannot open event service `{topic}`"), || {
+        node.service_builder(&name)
+            .event()
+            .max_notifiers(MAX_PORTS)
+            .max_listeners(MAX_PORTS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+    })
+}
+
+fn pubsub_service<T: Payload>(
+    node: &Node<ipc::Service>,
+    topic: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    String,
+> {
+    let name = service_name(topic)?;
+    retry(&format!("cannot open topic `{topic}`"), || {
+        node.service_builder(&name)
+            .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(BUFFER)
+            .history_size(0)
+            .max_publishers(MAX_PORTS)
+            .max_subscribers(MAX_PORTS)
+            .max_nodes(MAX_NODES)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
+}
+
+/// A publisher on a topic and the notifier that wakes its subscribers.
+pub struct Pub<T: Payload> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    topic: String,
+}
+
+impl<T: Payload> Pub<T> {
+    /// Opens (or creates) the topic and its event.
+    pub fn new(node: &Node<ipc::Service>, topic: &str) -> Result<Self, String> {
+        let ps = pubsub_service::<T>(node, topic)?;
+        let ev = event_service(node, topic)?;
+        let publisher = ps
+            .publisher_builder()
+            .create()
+            .map_err(|e| format!("cannot publish on `{topic}`: {e:?}"))?;
+        let notifier = ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| format!("cannot notify on `{topic}`: {e:?}"))?;
+        Ok(Pub {
+            publisher,
+            notifier,
+            topic: topic.to_string(),
+        })
+    }
+
+    /// Sends one sample and wakes the subscribers.
+    pub fn send(&self, value: &T) -> Result<(), String> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| format!("cannot loan a sample on `{}`: {e:?}", self.topic))?;
+        sample
+            .write_payload(*value)
+            .send()
+            .map_err(|e| format!("cannot send on `{}`: {e:?}", self.topic))?;
+        self.notifier
+            .notify()
+            .map_err(|e| format!("cannot notify on `{}`: {e:?}", self.topic))?;
+        Ok(())
+    }
+
+    /// The topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// A subscriber on a topic and its wake-up listener.
+pub struct Sub<T: Payload> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    topic: String,
+}
+
+impl<T: Payload> Sub<T> {
+    /// Opens (or creates) the topic and its event.
+    pub fn new(node: &Node<ipc::Service>, topic: &str) -> Result<Self, String> {
+        let ps = pubsub_service::<T>(node, topic)?;
+        let ev = event_service(node, topic)?;
+        let subscriber = ps
+            .subscriber_builder()
+            .create()
+            .map_err(|e| format!("cannot subscribe to `{topic}`: {e:?}"))?;
+        let listener = ev
+            .listener_builder()
+            .create()
+            .map_err(|e| format!("cannot listen on `{topic}`: {e:?}"))?;
+        Ok(Sub {
+            subscriber,
+            listener,
+            topic: topic.to_string(),
+        })
+    }
+
+    /// The listener, to attach to a [`WaitSet`].
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Takes the next sample, if any (consuming pending wake-ups first).
+    pub fn receive(&self) -> Result<Option<T>, String> {
+        let _ = self.listener.try_wait(|_| {});
+        match self.subscriber.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(format!("cannot receive on `{}`: {e:?}", self.topic)),
+        }
+    }
+
+    /// The topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// A wait on several subscribers' listeners at once.
+pub struct Inputs {
+    waitset: WaitSet<ipc::Service>,
+}
+
+impl Inputs {
+    /// An empty wait set.
+    pub fn new() -> Result<Self, String> {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| format!("cannot create a wait set: {e:?}"))?;
+        Ok(Inputs { waitset })
+    }
+
+    /// The wait set, to attach listeners to (keep the guards alive while waiting).
+    pub fn waitset(&self) -> &WaitSet<ipc::Service> {
+        &self.waitset
+    }
+
+    /// Blocks until any attached listener fires or `timeout` passes.
+    pub fn wait(&self, timeout: Duration) -> Result<(), String> {
+        self.waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Stop, timeout)
+            .map(|_| ())
+            .map_err(|e| format!("wait failed: {e:?}"))
+    }
+}

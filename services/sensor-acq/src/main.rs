@@ -1,0 +1,118 @@
+//! sensor-acq: reads the DAQ (fake-hardware today) and publishes each winch's sensor
+//! sample, flagged invalid when it is not finite, out of range, or not newer than the
+//! last one.
+
+use msgs::{topic, Daq, Sensor, ServiceKind};
+use runtime::{Fatal, Inputs, Service};
+use std::time::Duration;
+
+/// Largest plausible angle [rad] and force [N] of the rig.
+const MAX_ANGLE: f64 = 1e4;
+const MAX_FORCE: f64 = 1e3;
+
+fn main() -> std::process::ExitCode {
+    runtime::main_of(run)
+}
+
+/// The acquisition check of one raw sample.
+fn acquire(d: &Daq, last_stamp: Option<u64>) -> Sensor {
+    let finite = d.theta_w.is_finite() && d.theta_s.is_finite() && d.f.is_finite();
+    let in_range =
+        d.theta_w.abs() < MAX_ANGLE && d.theta_s.abs() < MAX_ANGLE && d.f.abs() < MAX_FORCE;
+    let fresh = last_stamp.is_none_or(|l| d.stamp > l);
+    Sensor {
+        stamp: d.stamp,
+        theta_w: d.theta_w,
+        theta_s: d.theta_s,
+        f: d.f,
+        valid: (d.valid == 1 && finite && in_range && fresh) as u8,
+        _pad: [0; 7],
+    }
+}
+
+fn run() -> Result<(), Fatal> {
+    let mut svc = Service::start(ServiceKind::SensorAcq)?;
+    let name = "sensor-acq";
+    let n = svc.deployment.winches();
+    let last_cycle = svc.deployment.total_cycles().saturating_sub(1);
+    let daq: Vec<_> = (0..n)
+        .map(|i| svc.subscriber::<Daq>(&topic::winch(i, topic::DAQ)))
+        .collect::<Result<_, _>>()?;
+    let out: Vec<_> = (0..n)
+        .map(|i| svc.publisher::<Sensor>(&topic::winch(i, topic::SENSOR)))
+        .collect::<Result<_, _>>()?;
+    let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
+    let _guards = daq
+        .iter()
+        .map(|d| inputs.waitset().attach_notification(d.listener()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Fatal(format!("{name}: cannot wait on the DAQ: {e:?}")))?;
+    let mut last: Vec<Option<u64>> = vec![None; n];
+    svc.beat(msgs::NO_STAMP, 0);
+    let mut done = vec![false; n];
+    while !svc.stopping() && !done.iter().all(|d| *d) {
+        inputs
+            .wait(Duration::from_millis(100))
+            .map_err(|e| Fatal(format!("{name}: {e}")))?;
+        for i in 0..n {
+            while let Some(d) = daq[i]
+                .receive()
+                .map_err(|e| Fatal(format!("{name}: {e}")))?
+            {
+                let s = acquire(&d, last[i]);
+                if s.valid == 0 {
+                    tracing::warn!("winch {i}: invalid sample at cycle {}", d.stamp);
+                }
+                last[i] = Some(last[i].map_or(d.stamp, |l| l.max(d.stamp)));
+                out[i].send(&s).map_err(|e| Fatal(format!("{name}: {e}")))?;
+                done[i] = d.stamp >= last_cycle;
+                if i == 0 && d.stamp % 50 == 0 {
+                    svc.beat(d.stamp, 0);
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn acquisition_flags_bad_samples() {
+        let good = Daq {
+            stamp: 5,
+            theta_w: 0.1,
+            theta_s: 1.0,
+            f: 8.0,
+            valid: 1,
+            _pad: [0; 7],
+        };
+        assert_eq!(acquire(&good, Some(4)).valid, 1);
+        assert_eq!(acquire(&good, Some(5)).valid, 0, "stale");
+        assert_eq!(
+            acquire(
+                &Daq {
+                    f: f64::NAN,
+                    ..good
+                },
+                None
+            )
+            .valid,
+            0
+        );
+        assert_eq!(
+            acquire(
+                &Daq {
+                    theta_w: 1e5,
+                    ..good
+                },
+                None
+            )
+            .valid,
+            0
+        );
+        assert_eq!(acquire(&Daq { valid: 0, ..good }, None).valid, 0);
+    }
+}

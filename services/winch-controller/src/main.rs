@@ -1,0 +1,156 @@
+//! winch-controller: one per winch. Computes the shaft command θ_c by (7), (17) or
+//! (21) from the winch's sensor sample, target force and estimate, and publishes it
+//! with the stamps (and estimate generation) it consumed.
+//!
+//! Consumption rule: cycle k uses sensor k, force command k and estimate k (lockstep:
+//! waits for all three). In realtime, once sensor k is here it waits at most 40 % of
+//! a cycle for estimate k, then uses the newest estimate and the newest force command.
+//! In a replay (`--replay`) the plan of cycle k names the stamps.
+
+use msgs::{topic, EstimateMsg, ForceCmd, Plan, Sensor, ServiceKind, ServoCmd, NO_STAMP};
+use runtime::{Fatal, Inbox, Inputs, Mode, Service};
+use std::time::{Duration, Instant};
+
+fn main() -> std::process::ExitCode {
+    runtime::main_of(run)
+}
+
+fn run() -> Result<(), Fatal> {
+    let mut svc = Service::start(ServiceKind::WinchController)?;
+    let name = "winch-controller";
+    let i = svc.winch();
+    let mode = svc.deployment.deployment.mode;
+    let td = svc.deployment.td();
+    let last_cycle = svc.deployment.total_cycles().saturating_sub(1);
+    let scen = svc.deployment.scenario();
+    let mut controller =
+        control::Controller::new(scen.controller).map_err(|e| Fatal(format!("{name}: {e}")))?;
+    // before any estimate: the offline parameters
+    let offline = control::Estimator::new(scen.estimator)
+        .map_err(|e| Fatal(format!("{name}: {e}")))?
+        .last();
+    let sensors = svc.subscriber::<Sensor>(&topic::winch(i, topic::SENSOR))?;
+    let forces = svc.subscriber::<ForceCmd>(&topic::winch(i, topic::FORCE_CMD))?;
+    let estimates = svc.subscriber::<EstimateMsg>(&topic::winch(i, topic::ESTIMATE))?;
+    let plans = svc.subscriber::<Plan>(&topic::winch(i, topic::PLAN_CONTROLLER))?;
+    let replay = svc.args.replay;
+    let out = svc.publisher::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
+    let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
+    let ws = inputs.waitset();
+    let _g = [
+        sensors.listener(),
+        forces.listener(),
+        estimates.listener(),
+        plans.listener(),
+    ]
+    .into_iter()
+    .map(|l| ws.attach_notification(l))
+    .collect::<Result<Vec<_>, _>>()
+    .map_err(|e| Fatal(format!("{name}: cannot wait on inputs: {e:?}")))?;
+    let (mut s_box, mut f_box, mut e_box) = (Inbox::new(64), Inbox::new(64), Inbox::new(64));
+    let mut p_box = Inbox::new(64);
+    let mut next: u64 = 0;
+    let mut sensor_seen: Option<(u64, Instant)> = None;
+    let mut done = false;
+    let mut held = 0u64;
+    svc.beat(NO_STAMP, 0);
+    while !svc.stopping() && !done {
+        inputs
+            .wait(Duration::from_secs_f64(td * 0.2).min(Duration::from_millis(100)))
+            .map_err(|e| Fatal(format!("{name}: {e}")))?;
+        let err = |e: String| Fatal(format!("{name}: {e}"));
+        while let Some(m) = sensors.receive().map_err(err)? {
+            s_box.push(m);
+        }
+        while let Some(m) = forces.receive().map_err(err)? {
+            f_box.push(m);
+        }
+        while let Some(m) = estimates.receive().map_err(err)? {
+            e_box.push(m);
+        }
+        while let Some(m) = plans.receive().map_err(err)? {
+            p_box.push(m);
+        }
+        loop {
+            let picked = if replay {
+                // the recorded command of cycle k names what it consumed
+                let Some(p) = p_box.first_from(next) else {
+                    break;
+                };
+                let e = match p.estimate_stamp {
+                    NO_STAMP => None,
+                    k => match e_box.get(k) {
+                        Some(e) => Some(e),
+                        None => break,
+                    },
+                };
+                match (s_box.get(p.sensor_stamp), f_box.get(p.force_stamp)) {
+                    (Some(s), Some(f)) => (p.stamp, s, Some(f), e),
+                    _ => break,
+                }
+            } else {
+                let Some(s) = s_box.first_from(next) else {
+                    break;
+                };
+                let k = s.stamp;
+                let (f, e) = match mode {
+                    Mode::Lockstep => match (f_box.get(k), e_box.get(k)) {
+                        (Some(f), Some(e)) => (Some(f), Some(e)),
+                        _ => break,
+                    },
+                    Mode::Realtime => {
+                        let since = match sensor_seen {
+                            Some((sk, at)) if sk == k => at,
+                            _ => {
+                                let now = Instant::now();
+                                sensor_seen = Some((k, now));
+                                now
+                            }
+                        };
+                        let e = e_box.get(k);
+                        if e.is_none() && since.elapsed().as_secs_f64() < 0.4 * td {
+                            break;
+                        }
+                        (
+                            f_box.get(k).or(f_box.latest_up_to(k)),
+                            e.or(e_box.latest_up_to(k)),
+                        )
+                    }
+                };
+                (k, s, f, e)
+            };
+            let (k, s, f, e) = picked;
+            let Some(f) = f else { break };
+            let est = e.map_or(offline, |e| e.estimate());
+            let (theta_c, was_held) = match controller.step(&s.sample(), f.f_c, &est) {
+                Ok(th) => (th, !s.sample().is_usable()),
+                Err(_) => (f64::NAN, true),
+            };
+            if was_held {
+                held += 1;
+            }
+            // a hold goes out too (θ_c NaN): the driver keeps its target, and the
+            // master's cycle is not left waiting
+            out.send(&ServoCmd {
+                stamp: k,
+                sensor_stamp: s.stamp,
+                force_stamp: f.stamp,
+                estimate_stamp: e.map_or(NO_STAMP, |e| e.stamp),
+                estimate_generation: e.map_or(0, |e| e.generation),
+                theta_c,
+                held: was_held as u8,
+                _pad: [0; 7],
+            })
+            .map_err(err)?;
+            next = k + 1;
+            done = k >= last_cycle;
+            if k % 50 == 0 {
+                svc.beat(k, held);
+            }
+            s_box.drop_before(next);
+            f_box.drop_before(next.saturating_sub(8));
+            e_box.drop_before(next.saturating_sub(8));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,62 @@
+//! `winch export` and `winch log info`, and the result of a run.
+
+use record::runlog;
+use std::path::{Path, PathBuf};
+
+/// Options of `winch export`.
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// The run log.
+    pub file: PathBuf,
+    /// Directory for one CSV per winch (`winch<i>.csv`).
+    #[arg(long)]
+    pub csv: PathBuf,
+}
+
+/// `winch log …`.
+#[derive(clap::Subcommand)]
+pub enum LogCommand {
+    /// What a log holds: deployment, services, topics, cycles, time span, gaps, damage.
+    Info {
+        /// The run log.
+        file: PathBuf,
+    },
+}
+
+fn read(path: &Path) -> Result<runlog::RunLog, String> {
+    runlog::read(path).map_err(|e| e.to_string())
+}
+
+/// The result figures of a log.
+pub fn summarize(path: &Path) -> Result<runlog::RunSummary, String> {
+    Ok(runlog::summarize(&read(path)?))
+}
+
+/// Writes one CSV per winch.
+pub fn export(a: &ExportArgs) -> Result<(), String> {
+    let log = read(&a.file)?;
+    std::fs::create_dir_all(&a.csv)
+        .map_err(|e| format!("{}: cannot create: {e}", a.csv.display()))?;
+    let winches = log.winches();
+    if winches.is_empty() {
+        return Err(format!("{}: no sensor samples to export", a.file.display()));
+    }
+    for w in winches {
+        let rows = log.rows(w);
+        let path = a.csv.join(format!("winch{w}.csv"));
+        std::fs::write(&path, runlog::csv(&rows))
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        println!("{}: {} rows", path.display(), rows.len());
+    }
+    Ok(())
+}
+
+/// `winch log info`.
+pub fn log(c: &LogCommand) -> Result<(), String> {
+    match c {
+        LogCommand::Info { file } => {
+            print!("{}", runlog::info(&read(file)?, file));
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,152 @@
+//! `winch up`: runs a deployment under the supervisor and prints a short result.
+
+use crate::logfile;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Options of `winch up`.
+#[derive(clap::Args)]
+pub struct UpArgs {
+    /// The deployment file (e.g. config/single.toml).
+    pub config: PathBuf,
+    /// Fake-hardware is the clock master; runs repeat bit for bit.
+    #[arg(long, conflicts_with = "realtime")]
+    pub lockstep: bool,
+    /// Paced by the wall clock.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Seed of every random source (overrides the file).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run length in seconds (overrides the file).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Where to write the run log (default: out/<name>-<seed>-<unix ms>.wlog).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+}
+
+/// Runs it.
+pub fn run(a: &UpArgs) -> Result<(), String> {
+    let text = std::fs::read_to_string(&a.config)
+        .map_err(|e| format!("{}: cannot read: {e}", a.config.display()))?;
+    let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        format!(
+            "{}: {}",
+            a.config.display(),
+            e.to_string().replace('\n', " ")
+        )
+    })?;
+    let section = doc
+        .get_mut("deployment")
+        .and_then(|d| d.as_table_mut())
+        .ok_or_else(|| format!("{}: missing table [deployment]", a.config.display()))?;
+    if a.lockstep {
+        section.insert("mode".into(), "lockstep".into());
+    }
+    if a.realtime {
+        section.insert("mode".into(), "realtime".into());
+    }
+    if let Some(s) = a.seed {
+        let s = i64::try_from(s).map_err(|_| format!("--seed {s} is too large"))?;
+        section.insert("seed".into(), s.into());
+    }
+    if let Some(d) = a.duration {
+        section.insert("duration_s".into(), d.into());
+    }
+    let effective =
+        toml::to_string(&doc).map_err(|e| format!("cannot write the deployment: {e}"))?;
+    let dep = runtime::Deployment::parse(&effective, &a.config.display().to_string())
+        .map_err(|e| e.to_string())?;
+    let name = dep.deployment.name.clone();
+    let unique = format!(
+        "{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis())
+    );
+    let record = a.record.clone().unwrap_or_else(|| {
+        PathBuf::from("out").join(format!("{name}-{}-{unique}.wlog", dep.deployment.seed))
+    });
+    if record.exists() {
+        return Err(format!(
+            "{}: exists; give another --record path or remove it",
+            record.display()
+        ));
+    }
+    if let Some(parent) = record.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| format!("{}: cannot create: {e}", parent.display()))?;
+    }
+    // the run's own iceoryx2 namespace, and the effective deployment beside the log
+    let run_dir = std::env::temp_dir().join(format!("winch-run-{unique}"));
+    std::fs::create_dir_all(&run_dir)
+        .map_err(|e| format!("{}: cannot create: {e}", run_dir.display()))?;
+    let dep_file = run_dir.join("deployment.toml");
+    std::fs::write(&dep_file, &effective)
+        .map_err(|e| format!("{}: cannot write: {e}", dep_file.display()))?;
+    // a caller (a test) may choose the namespace; otherwise it is this run's own
+    let iox_prefix = std::env::var(runtime::ENV_PREFIX)
+        .unwrap_or_else(|_| format!("winch_{}_", std::process::id()));
+    let iox_root = std::env::var(runtime::ENV_ROOT)
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| run_dir.join("iox2"));
+    let supervisor = sibling("supervisor")?;
+    let started = std::time::Instant::now();
+    let status = Command::new(&supervisor)
+        .arg("--config")
+        .arg(&dep_file)
+        .arg("--log")
+        .arg(&record)
+        .env(runtime::ENV_PREFIX, iox_prefix)
+        .env(runtime::ENV_ROOT, iox_root)
+        .status()
+        .map_err(|e| format!("cannot start {}: {e}", supervisor.display()))?;
+    let wall = started.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&run_dir);
+    if !status.success() {
+        return Err(format!(
+            "the deployment failed ({status}); log so far: {}",
+            record.display()
+        ));
+    }
+    let summary = logfile::summarize(&record)?;
+    println!(
+        "{name}: {} mode, {:.1} s simulated in {wall:.1} s wall",
+        dep.deployment.mode.as_str(),
+        summary.duration_s
+    );
+    for w in &summary.winches {
+        println!(
+            "  winch {}: MAE_f* {:.4} N, max |f - f_c| {:.4} N (f filtered at 10 Hz, after 2 s)",
+            w.winch, w.mae_n, w.max_abs_error_n
+        );
+    }
+    println!(
+        "  deadline misses {}, cycles {}, log {}",
+        summary.missed,
+        summary.cycles,
+        record.display()
+    );
+    if dep.deployment.mode == runtime::Mode::Realtime {
+        let [p50, p99, max] = summary.lateness_us;
+        println!("  release lateness p50 {p50:.0} µs, p99 {p99:.0} µs, max {max:.0} µs");
+    }
+    Ok(())
+}
+
+/// A binary beside this one.
+pub fn sibling(name: &str) -> Result<PathBuf, String> {
+    let me = std::env::current_exe().map_err(|e| format!("cannot find the winch binary: {e}"))?;
+    let dir = me.parent().unwrap_or(Path::new("."));
+    let p = dir.join(name);
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(format!(
+            "{} not found beside winch; build every binary with `cargo build --release --workspace`",
+            p.display()
+        ))
+    }
+}
