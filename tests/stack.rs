@@ -88,7 +88,15 @@ fn two_lockstep_runs_write_identical_logs() {
     let (x, y) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     assert!(x.len() > 10_000, "a real log: {} bytes", x.len());
     if let Some(i) = x.iter().zip(&y).position(|(p, q)| p != q) {
-        panic!("logs differ first at byte {i}");
+        let (la, lb) = (runlog::read(&a).unwrap(), runlog::read(&b).unwrap());
+        let first = la.entries.iter().zip(&lb.entries).position(|(p, q)| p != q);
+        panic!(
+            "logs differ first at byte {i}, entry {first:?}: {:?} vs {:?}; misses {} and {}",
+            first.map(|j| la.entries[j]),
+            first.map(|j| lb.entries[j]),
+            la.missed(),
+            lb.missed()
+        );
     }
     assert_eq!(x.len(), y.len());
     // another seed is another run

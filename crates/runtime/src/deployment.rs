@@ -82,7 +82,7 @@ pub struct DeploymentSection {
 }
 
 fn default_lockstep_timeout_ms() -> u64 {
-    2000
+    10_000
 }
 
 /// The simulated world's presets (the paper's rig, section II-D).
