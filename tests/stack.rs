@@ -42,12 +42,18 @@ fn lockstep_run_reproduces_the_in_process_simulation() {
     assert_eq!(rows.len(), sim.cycles.t.len(), "one row per cycle");
     // the same world and computations in separate processes: every command and
     // every measured force equal to the bit
+    let commands = stack.commands(0);
+    assert_eq!(commands.len(), sim.cycles.theta_c.len());
     for (i, r) in rows.iter().enumerate() {
         assert_eq!(
-            r.theta_c.to_bits(),
+            commands[&(i as u64)].to_bits(),
             sim.cycles.theta_c[i].to_bits(),
             "θc differs at cycle {i}"
         );
+        if i > 0 {
+            // the drive holds the command of the cycle before
+            assert_eq!(r.theta_c.to_bits(), sim.cycles.theta_c[i - 1].to_bits());
+        }
         assert_eq!(
             r.f.to_bits(),
             sim.cycles.sample[i].f.to_bits(),

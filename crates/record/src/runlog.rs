@@ -15,7 +15,8 @@ pub struct Row {
     pub stamp: u64,
     /// Cycle start [s].
     pub t: f64,
-    /// Shaft command [rad] (NaN where the controller held or none was logged).
+    /// Shaft command at the servo input at `t` [rad], as the drive reports it (the
+    /// command of the cycle before, held since); NaN where none was logged.
     pub theta_c: f64,
     /// Measured shaft angle [rad].
     pub theta_s: f64,
@@ -97,6 +98,17 @@ impl RunLog {
         w
     }
 
+    /// The shaft commands winch `w`'s controller computed, by cycle.
+    pub fn commands(&self, w: u8) -> BTreeMap<u64, f64> {
+        self.entries
+            .iter()
+            .filter_map(|e| match e {
+                LogEntry::ServoCmd(i, c) if *i == w => Some((c.stamp, c.theta_c)),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// One row per cycle of winch `w` that has a sensor sample.
     pub fn rows(&self, w: u8) -> Vec<Row> {
         let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
@@ -123,9 +135,9 @@ impl RunLog {
         }
         for e in &self.entries {
             match e {
-                LogEntry::ServoCmd(i, c) if *i == w => {
-                    if let Some(r) = rows.get_mut(&c.stamp) {
-                        r.theta_c = c.theta_c;
+                LogEntry::ServoState(i, d) if *i == w => {
+                    if let Some(r) = rows.get_mut(&d.stamp) {
+                        r.theta_c = d.theta_target;
                     }
                 }
                 LogEntry::ForceCmd(i, c) if *i == w => {

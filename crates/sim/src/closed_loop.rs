@@ -395,6 +395,15 @@ impl Plant {
         self.applied
     }
 
+    /// The shaft command at the servo input from now on (a command due now included)
+    /// [rad]: what a drive reports as its target at this instant.
+    pub fn servo_input(&self) -> f64 {
+        match self.queue.front() {
+            Some(&(at, th)) if at <= self.step => th,
+            _ => self.applied,
+        }
+    }
+
     /// Holds each following command this many extra cycles (Tests 5 and 8).
     pub fn set_extra_delay(&mut self, cycles: u32) {
         self.extra = cycles;

@@ -60,7 +60,7 @@ fn run() -> Result<(), Fatal> {
         send(bus_rx.send(&DriveState {
             stamp: k,
             theta_actual: w.theta_s,
-            theta_target: plant.applied(),
+            theta_target: plant.servo_input(),
         }))?;
         send(daq.send(&Daq {
             stamp: k,
