@@ -1,32 +1,263 @@
-//! `winch diagnose` and `winch diagnose-bench` (issue 5; being written).
+//! `winch diagnose` and `winch diagnose-bench` (issue 5): file handling and printing
+//! only; the method is the `diagnose` crate.
 
 use clap::Args;
+use diagnose::bench::{self, BenchConfig};
+use diagnose::{Diagnosis, ModelFile, Options, Recording};
+use std::io::Write;
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// Arguments of `winch diagnose`.
 #[derive(Args)]
 pub struct DiagnoseArgs {
-    /// The recording: a CSV with header t,theta_c,theta_s,theta_w,f,f_c.
+    /// The recording: a CSV with header t,theta_c,theta_s,theta_w,f,f_c (extra columns
+    /// ignored).
     pub recording: PathBuf,
-    /// The simulation's model of the winch (TOML).
+    /// The simulation's model of the winch (TOML: [actuator], [effects.<id>], [sensor]).
     #[arg(long)]
     pub model: PathBuf,
+    /// Write report.md and its figures here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the findings as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the corrected model (same form as --model) here.
+    #[arg(long)]
+    pub write_model: Option<PathBuf>,
+    /// Read RECORDING as a run log of ours and take this winch's cycles.
+    #[arg(long)]
+    pub winch: Option<u8>,
+    /// Seed of decoys and bootstrap.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Arguments of `winch diagnose-bench`.
 #[derive(Args)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    /// Seeds per effect, size and variant.
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// Null recordings (model right) per null variant.
+    #[arg(long, default_value_t = 40)]
+    pub null_seeds: u64,
+    /// Duration of each simulated recording [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Worker threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Only the plain variant and white-noise nulls.
+    #[arg(long)]
+    pub no_variants: bool,
+    /// Run the speed benchmark instead: diagnose a CSV of this many rows at 1 kHz
+    /// (3 600 000 = one hour), median of 3 runs and the peak memory.
+    #[arg(long)]
+    pub speed: Option<usize>,
+    /// Also write the table here (markdown).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// A progress bar on stderr that appears once a run has taken a second.
+pub struct Progress {
+    start: Instant,
+    shown: bool,
+    quiet: bool,
+    label: &'static str,
+}
+
+impl Progress {
+    /// A bar labelled `label`.
+    pub fn new(label: &'static str, quiet: bool) -> Self {
+        Progress {
+            start: Instant::now(),
+            shown: false,
+            quiet,
+            label,
+        }
+    }
+
+    /// Updates to `frac` done.
+    pub fn update(&mut self, frac: f64) {
+        if self.quiet || (self.start.elapsed().as_secs_f64() < 1.0 && !self.shown) {
+            return;
+        }
+        self.shown = true;
+        let w = 30;
+        let k = ((frac.clamp(0.0, 1.0)) * w as f64).round() as usize;
+        eprint!(
+            "\r{} [{}{}] {:3.0} % {:.1} s",
+            self.label,
+            "#".repeat(k),
+            ".".repeat(w - k),
+            100.0 * frac,
+            self.start.elapsed().as_secs_f64()
+        );
+        let _ = std::io::stderr().flush();
+    }
+
+    /// Ends the bar's line.
+    pub fn finish(&mut self) {
+        if self.shown {
+            eprintln!();
+        }
+    }
+}
 
 /// Runs `winch diagnose`.
 pub fn run_diagnose(args: &DiagnoseArgs) -> Result<(), String> {
-    Err(format!(
-        "diagnose is not built yet (recording {}, model {})",
-        args.recording.display(),
-        args.model.display()
-    ))
+    let model = ModelFile::read(&args.model).map_err(|e| e.to_string())?;
+    let mut bar = Progress::new("diagnose", args.quiet);
+    bar.update(0.0);
+    let rec = match args.winch {
+        None => Recording::read_csv(&args.recording).map_err(|e| e.to_string())?,
+        Some(w) => from_run_log(&args.recording, w)?,
+    };
+    let opts = Options {
+        seed: args.seed,
+        ..Options::default()
+    };
+    let d = diagnose::diagnose(&rec, &model, &opts, &mut |f| bar.update(0.1 + 0.85 * f));
+    if let Some(dir) = &args.out {
+        diagnose::report::write(&d, &model, dir)
+            .map_err(|e| format!("{}: cannot write the report: {e}", dir.display()))?;
+    }
+    bar.update(1.0);
+    bar.finish();
+    if let Some(p) = &args.json {
+        let s = serde_json::to_string_pretty(&d).map_err(|e| e.to_string())?;
+        std::fs::write(p, s + "\n").map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    if let Some(p) = &args.write_model {
+        std::fs::write(p, d.corrected.to_toml())
+            .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    print!("{}", text(&d));
+    Ok(())
+}
+
+/// One winch of a run log as a recording. A cycle without a logged command holds
+/// the previous one (the servo keeps its last command); the target force is not used
+/// by the method and is held likewise.
+fn from_run_log(path: &std::path::Path, w: u8) -> Result<Recording, String> {
+    let name = path.display().to_string();
+    let log = record::runlog::read(path).map_err(|e| e.to_string())?;
+    let winches = log.winches();
+    if !winches.contains(&w) {
+        return Err(format!(
+            "{name}: --winch {w}: the log has winches {winches:?}"
+        ));
+    }
+    let mut rows = Vec::new();
+    let (mut th_c, mut f_c) = (f64::NAN, f64::NAN);
+    for r in log.rows(w) {
+        if r.theta_c.is_finite() {
+            th_c = r.theta_c;
+        } else if !th_c.is_finite() {
+            th_c = r.theta_s;
+        }
+        if r.f_c.is_finite() {
+            f_c = r.f_c;
+        } else if !f_c.is_finite() {
+            f_c = r.f;
+        }
+        rows.push((
+            [r.t, th_c, r.theta_s, r.theta_w, r.f, f_c],
+            format!("winch {w} cycle {}", r.stamp),
+        ));
+    }
+    Recording::from_rows(&rows, &name).map_err(|e| e.to_string())
+}
+
+/// The console summary.
+fn text(d: &Diagnosis) -> String {
+    let mut s = format!(
+        "{} rows, {:.1} s. Force residual RMS: given model {:.5} N, corrected model {:.5} N. Servo stage residual RMS: {:.3e} rad → {:.3e} rad.\n",
+        d.rows, d.duration, d.rms_before, d.rms_after, d.servo_rms_before, d.servo_rms_after
+    );
+    if d.effects.is_empty() {
+        s.push_str(&format!(
+            "No effect above the noise. Smallest detectable effect: {:.5} N RMS in the force ({:.2}× the residual); servo delay change {:.2} ms.\n",
+            d.detection_limit.rms_force,
+            d.detection_limit.relative_to_noise,
+            1e3 * d.detection_limit.servo_delay
+        ));
+    }
+    for e in &d.effects {
+        let ps: Vec<String> = e
+            .params
+            .iter()
+            .map(|(k, v)| match e.ci.get(k) {
+                Some([lo, hi]) => format!("{k} = {v:.5e} [{lo:.5e}, {hi:.5e}]"),
+                None => format!("{k} = {v:.5e}"),
+            })
+            .collect();
+        s.push_str(&format!(
+            "  {} ({} stage): {}; residual −{:.1} %\n    {}\n",
+            e.id,
+            e.stage,
+            ps.join(", "),
+            100.0 * e.rms_reduction,
+            e.sentence
+        ));
+    }
+    for c in &d.confounded {
+        s.push_str(&format!(
+            "  cannot tell {} from {} on this recording (correlation {:.2}): {}\n",
+            c.named, c.alternative, c.correlation, c.experiment
+        ));
+    }
+    s
 }
 
 /// Runs `winch diagnose-bench`.
-pub fn run_bench(_args: &BenchArgs) -> Result<(), String> {
-    Err("diagnose-bench is not built yet".into())
+pub fn run_bench(args: &BenchArgs) -> Result<(), String> {
+    if let Some(rows) = args.speed {
+        let r = bench::speed(rows, 3, &mut |msg| eprintln!("{msg}")).map_err(|e| e.to_string())?;
+        println!("{}", r.text());
+        return Ok(());
+    }
+    let cfg = BenchConfig {
+        seeds: args.seeds,
+        null_seeds: args.null_seeds,
+        duration: args.duration,
+        threads: args.threads,
+        variants: !args.no_variants,
+        ..BenchConfig::default()
+    };
+    if !(cfg.duration.is_finite() && cfg.duration >= 10.0) {
+        return Err(format!("--duration {}: need at least 10 s", cfg.duration));
+    }
+    let t0 = Instant::now();
+    let cal = bench::calibrate(cfg.duration);
+    let bar = std::sync::Mutex::new(Progress::new("bench", false));
+    let outcomes = bench::run_all(&cfg, &cal, &Options::default(), &|k, n| {
+        if let Ok(mut b) = bar.lock() {
+            b.update(k as f64 / n as f64);
+        }
+    });
+    if let Ok(mut b) = bar.lock() {
+        b.finish();
+    }
+    let rows = bench::table(&outcomes);
+    let mut s = bench::format_table(&rows, &cal);
+    s.push_str(&bench::verdict(&rows));
+    s.push_str(&format!(
+        "\n{} recordings of {:.0} s, {} threads, {:.0} s wall\n",
+        outcomes.len(),
+        cfg.duration,
+        cfg.threads,
+        t0.elapsed().as_secs_f64()
+    ));
+    print!("{s}");
+    if let Some(p) = &args.out {
+        std::fs::write(p, &s).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    Ok(())
 }

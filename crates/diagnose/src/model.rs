@@ -1,0 +1,218 @@
+//! The model file: `[actuator]` and `[effects.<id>]` as [`physics::ActuatorModel`],
+//! plus an optional `[sensor]` table for the load cell's anti-aliasing filter.
+
+use physics::{ActuatorModel, ActuatorParams, Effects};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The load cell chain between the force and the recorded `f`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorChain {
+    /// Anti-aliasing low-pass cut-off [Hz]; its group delay is applied to the model force.
+    pub aa_cutoff: f64,
+    /// Butterworth order (0: no filter).
+    pub aa_order: usize,
+}
+
+impl Default for SensorChain {
+    /// The paper's DAQ (section III-1): 200 Hz, 2nd order.
+    fn default() -> Self {
+        SensorChain {
+            aa_cutoff: 200.0,
+            aa_order: 2,
+        }
+    }
+}
+
+impl SensorChain {
+    /// The load cell filter applied to a model signal sampled every `dt`: the causal
+    /// Butterworth itself when the recording's rate resolves it, else its group delay.
+    pub fn apply(&self, x: &[f64], dt: f64) -> Vec<f64> {
+        if self.aa_order == 0 || x.is_empty() {
+            return x.to_vec();
+        }
+        let fs = 1.0 / dt;
+        if self.aa_cutoff < 0.45 * fs {
+            if let Ok(mut f) = dsp::Butterworth::lowpass(self.aa_order, self.aa_cutoff, fs) {
+                f.reset_to(x[0]);
+                return x.iter().map(|&v| f.process(v)).collect();
+            }
+        }
+        crate::stage::delay_samples(x, self.group_delay() / dt)
+    }
+
+    /// Low-frequency group delay of the filter [s].
+    pub fn group_delay(&self) -> f64 {
+        if self.aa_order == 0 {
+            0.0
+        } else {
+            sim::closed_loop::butterworth_group_delay(self.aa_order, self.aa_cutoff)
+        }
+    }
+}
+
+/// A model file.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelFile {
+    /// Nominal actuator parameters.
+    pub actuator: ActuatorParams,
+    /// Effects the simulation already has.
+    #[serde(default)]
+    pub effects: Effects,
+    /// The load cell chain; absent: the paper's 200 Hz 2nd-order anti-aliasing filter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorChain>,
+}
+
+/// Why a model file could not be used. `Display` is one line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// Not readable.
+    #[error("{file}: cannot read: {reason}")]
+    Io {
+        /// File.
+        file: String,
+        /// Reason.
+        reason: String,
+    },
+    /// Not valid TOML, an unknown key, a missing key, a wrong type.
+    #[error("{file}:{line}: {message}{table} (byte {offset})")]
+    Parse {
+        /// File.
+        file: String,
+        /// 1-based line.
+        line: usize,
+        /// Byte offset.
+        offset: usize,
+        /// The parser's message.
+        message: String,
+        /// ` in [table]` when known.
+        table: String,
+    },
+    /// A parameter out of range.
+    #[error("{file}: {reason}")]
+    Invalid {
+        /// File.
+        file: String,
+        /// The physics crate's message naming the key.
+        reason: String,
+    },
+}
+
+impl ModelFile {
+    /// The actuator model.
+    pub fn actuator_model(&self) -> ActuatorModel {
+        ActuatorModel {
+            actuator: self.actuator,
+            effects: self.effects,
+        }
+    }
+
+    /// The sensor chain (default when absent).
+    pub fn sensor_chain(&self) -> SensorChain {
+        self.sensor.unwrap_or_default()
+    }
+
+    /// Reads and validates a model file.
+    pub fn read(path: &Path) -> Result<Self, ModelError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Io {
+            file: file.clone(),
+            reason: e.to_string(),
+        })?;
+        Self::parse(&text, &file)
+    }
+
+    /// Parses and validates TOML text; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Self, ModelError> {
+        let m: ModelFile = toml::from_str(text).map_err(|e| {
+            let offset = e.span().map_or(0, |s| s.start).min(text.len());
+            let line = text[..offset].matches('\n').count() + 1;
+            let table = text[..offset]
+                .lines()
+                .rev()
+                .find_map(|l| {
+                    let l = l.trim();
+                    (l.starts_with('[') && l.contains(']'))
+                        .then(|| format!(" in {}", &l[..=l.find(']').unwrap_or(0)]))
+                })
+                .unwrap_or_default();
+            ModelError::Parse {
+                file: file.to_string(),
+                line,
+                offset,
+                message: e.message().trim().replace('\n', " "),
+                table,
+            }
+        })?;
+        m.actuator_model()
+            .validate()
+            .map_err(|e| ModelError::Invalid {
+                file: file.to_string(),
+                reason: e.to_string(),
+            })?;
+        if let Some(s) = m.sensor {
+            if s.aa_order > 8 || (s.aa_order > 0 && !(s.aa_cutoff.is_finite() && s.aa_cutoff > 0.0))
+            {
+                return Err(ModelError::Invalid {
+                    file: file.to_string(),
+                    reason: "invalid parameter `sensor.aa_cutoff`/`sensor.aa_order`: cut-off must be > 0, order 0..=8".into(),
+                });
+            }
+        }
+        Ok(m)
+    }
+
+    /// The model file text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ISSUE_FORM: &str = "[actuator]\nk_theta_r = 8.235   # N/rad\ntheta_0 = 0.30      # rad\ntau_cs = 0.0062     # s\nr0 = 0.06           # m\n[effects.coulomb_friction]   # optional\nc_s = 0.03\n";
+
+    #[test]
+    fn accepts_the_issue_form_and_round_trips() {
+        let m = ModelFile::parse(ISSUE_FORM, "m.toml").unwrap();
+        assert_eq!(m.actuator.k_theta_r, 8.235);
+        assert_eq!(m.effects.coulomb_friction.unwrap().c_s, 0.03);
+        assert_eq!(m.sensor_chain(), SensorChain::default());
+        let again = ModelFile::parse(&m.to_toml(), "again.toml").unwrap();
+        assert_eq!(again, m);
+    }
+
+    #[test]
+    fn unknown_and_missing_keys_are_one_line_with_the_place() {
+        let e = ModelFile::parse(&ISSUE_FORM.replace("c_s", "c_x"), "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("m.toml:7: unknown field `c_x`")
+                && e.contains("[effects.coulomb_friction]"),
+            "{e}"
+        );
+        assert!(!e.contains('\n'));
+        let e = ModelFile::parse(&ISSUE_FORM.replace("r0 = 0.06", ""), "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing field `r0`"), "{e}");
+        assert!(e.starts_with("m.toml:"), "{e}");
+        let e = ModelFile::parse(
+            &ISSUE_FORM.replace("[effects.coulomb_friction]", "[effects.stribeck]"),
+            "m.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("unknown field `stribeck`"), "{e}");
+        let e = ModelFile::parse(&ISSUE_FORM.replace("8.235", "-8.235"), "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("actuator.k_theta_r"), "{e}");
+    }
+}

@@ -1,0 +1,451 @@
+//! The model run stage by stage on the recording's own inputs: the servo stage
+//! θc → θs and the transmission stage (θs, θw) → f, and the named candidate terms
+//! of the force residual as columns, accumulated per time segment in one pass.
+
+// Per-row loops index several parallel signal arrays at once.
+#![allow(clippy::needless_range_loop)]
+
+use crate::model::ModelFile;
+use crate::recording::Recording;
+use physics::{ActuatorModel, DrumState};
+
+/// Base columns of the force residual regression (one value per row).
+pub mod col {
+    /// `−(r0/r)·tanh(θ̇w/ε)`: Coulomb friction, coefficient `c_s`.
+    pub const COULOMB: usize = 0;
+    /// `−(r0/r)·θ̇w`: viscous damping, `c_w`.
+    pub const VISCOUS: usize = 1;
+    /// `−(r0/r)·θ̈w`: drum inertia, `inertia`.
+    pub const INERTIA: usize = 2;
+    /// `(r0/r)·sin θw`: `b_sin`.
+    pub const SIN: usize = 3;
+    /// `(r0/r)·cos θw`: `b_cos`.
+    pub const COS: usize = 4;
+    /// `1`: load cell bias `b0`.
+    pub const BIAS: usize = 5;
+    /// `(r0/r)·θ̃²`: `k2`.
+    pub const K2: usize = 6;
+    /// `−f_nom·θw/r`: first-order winding radius, `Δk_r`.
+    pub const WINDING: usize = 7;
+    /// `(r0/r)·θ̃`: stiffness change `Δk_θ,r` (gated by `at`).
+    pub const STIFFNESS: usize = 8;
+    /// `−(r0/r)·k_θ,r(t)`: offset change `Δθ0` (gated by `at`).
+    pub const OFFSET: usize = 9;
+    /// `−(r0/r)·k·θ̇s`: sub-sample timing of the sampled shaft staircase (nuisance), `δ` [s].
+    pub const SKEW: usize = 10;
+    /// The force residual `f − f_model` (the target).
+    pub const Y: usize = 11;
+    /// The backlash term `(r0/r)·k·(θ_spring(b) − θ_spring(b_model))` for the current `b`.
+    pub const Z: usize = 12;
+    /// Number of accumulated variables.
+    pub const M: usize = 13;
+    /// Number of regressor columns.
+    pub const COLUMNS: usize = 11;
+}
+
+/// Signals derived from the recording and the model.
+#[derive(Clone, Debug, Default)]
+pub struct Signals {
+    /// Sample interval [s].
+    pub dt: f64,
+    /// Time [s].
+    pub t: Vec<f64>,
+    /// Smoothed drum speed [rad/s].
+    pub wd: Vec<f64>,
+    /// Smoothed drum acceleration [rad/s²].
+    pub wdd: Vec<f64>,
+    /// Smoothed shaft speed [rad/s].
+    pub sd: Vec<f64>,
+    /// Spring deflection `θ̃ = θ_spring − θw − θ0(t)` of the model [rad].
+    pub tilde: Vec<f64>,
+    /// Model force at the drum (before the load cell) [N].
+    pub f_raw: Vec<f64>,
+    /// Model force, delayed by the load cell filter [N].
+    pub f_model: Vec<f64>,
+    /// Force residual `f − f_model` [N].
+    pub resid: Vec<f64>,
+    /// The load cell chain applied to the model terms.
+    pub chain: crate::model::SensorChain,
+}
+
+/// The zero-phase smoothing cut-off for the drum derivatives [Hz] at sample rate `fs`.
+pub fn smoothing_cutoff(fs: f64) -> f64 {
+    (0.2 * fs).min(25.0)
+}
+
+/// `x(t − d·dt)` by linear interpolation, held at the first sample before the start.
+pub fn delay_samples(x: &[f64], d: f64) -> Vec<f64> {
+    if d <= 0.0 {
+        return x.to_vec();
+    }
+    let n = x.len();
+    let i0 = d.floor() as usize;
+    let fr = d - i0 as f64;
+    (0..n)
+        .map(|i| {
+            if i < i0 + 1 {
+                x[0]
+            } else {
+                let a = x[i - i0];
+                let b = x[i - i0 - 1];
+                a + fr * (b - a)
+            }
+        })
+        .collect()
+}
+
+/// The spring end after a dead band of full width `b`, driven by the shaft `theta_s`.
+pub fn backlash(theta_s: &[f64], b: f64) -> Vec<f64> {
+    let half = 0.5 * b;
+    let mut end = theta_s.first().copied().unwrap_or(0.0);
+    theta_s
+        .iter()
+        .map(|&p| {
+            if half <= 0.0 {
+                end = p;
+            } else if p - end > half {
+                end = p - half;
+            } else if end - p > half {
+                end = p + half;
+            }
+            end
+        })
+        .collect()
+}
+
+impl Signals {
+    /// Runs the transmission stage of `model` on the recording: smoothing of θw,
+    /// derivatives, the model force through eq. (5) and the load cell delay.
+    pub fn new(rec: &Recording, model: &ModelFile) -> Signals {
+        let am = model.actuator_model();
+        let dt = rec.dt();
+        let fs = 1.0 / dt;
+        let ws = dsp::filtfilt(2, smoothing_cutoff(fs), fs, &rec.theta_w)
+            .unwrap_or_else(|_| rec.theta_w.clone());
+        let wd = dsp::derivative(&ws, dt);
+        let wdd = dsp::derivative(&wd, dt);
+        let ss = dsp::filtfilt(2, smoothing_cutoff(fs), fs, &rec.theta_s)
+            .unwrap_or_else(|_| rec.theta_s.clone());
+        let sd = dsp::derivative(&ss, dt);
+        let spring = match am.effects.backlash {
+            Some(b) => backlash(&rec.theta_s, b.b),
+            None => rec.theta_s.clone(),
+        };
+        let n = rec.len();
+        let mut tilde = Vec::with_capacity(n);
+        let mut f_model = Vec::with_capacity(n);
+        for i in 0..n {
+            let t = rec.t[i];
+            let q = DrumState {
+                theta_spring: spring[i],
+                theta_w: rec.theta_w[i],
+                theta_w_dot: wd[i],
+            };
+            tilde.push(spring[i] - rec.theta_w[i] - am.theta_0_at(t));
+            f_model.push(am.force(t, &q, wdd[i], rec.f[i], 0.0));
+        }
+        let chain = model.sensor_chain();
+        let f_raw = f_model;
+        let f_model = chain.apply(&f_raw, dt);
+        let resid = rec.f.iter().zip(&f_model).map(|(f, m)| f - m).collect();
+        Signals {
+            dt,
+            t: rec.t.clone(),
+            wd,
+            wdd,
+            sd,
+            tilde,
+            f_raw,
+            f_model,
+            resid,
+            chain,
+        }
+    }
+
+    /// Force of `model` on the recording (for re-simulation with a corrected model).
+    pub fn force_of(rec: &Recording, model: &ModelFile, wd: &[f64], wdd: &[f64]) -> Vec<f64> {
+        let am = model.actuator_model();
+        let spring = match am.effects.backlash {
+            Some(b) => backlash(&rec.theta_s, b.b),
+            None => rec.theta_s.clone(),
+        };
+        let f: Vec<f64> = (0..rec.len())
+            .map(|i| {
+                let q = DrumState {
+                    theta_spring: spring[i],
+                    theta_w: rec.theta_w[i],
+                    theta_w_dot: wd[i],
+                };
+                am.force(rec.t[i], &q, wdd[i], rec.f[i], 0.0)
+            })
+            .collect();
+        model.sensor_chain().apply(&f, rec.dt())
+    }
+}
+
+/// The base column values of the candidate terms at every row (before the load cell
+/// delay): `[col::COULOMB ..= col::SKEW]`.
+pub fn columns(rec: &Recording, am: &ActuatorModel, s: &Signals) -> Vec<Vec<f64>> {
+    let n = rec.len();
+    let mut c: Vec<Vec<f64>> = (0..col::COLUMNS).map(|_| Vec::with_capacity(n)).collect();
+    let r0 = am.actuator.r0;
+    // the shaft staircase's own derivative: its timing shows at the steps
+    let raw_sd = dsp::derivative(&rec.theta_s, s.dt);
+    for i in 0..n {
+        let r = am.radius(rec.theta_w[i], rec.f[i]);
+        let sc = r0 / r;
+        let w = rec.theta_w[i];
+        let tl = s.tilde[i];
+        c[col::COULOMB].push(-sc * (s.wd[i] / physics::actuator::FRICTION_SMOOTHING).tanh());
+        c[col::VISCOUS].push(-sc * s.wd[i]);
+        c[col::INERTIA].push(-sc * s.wdd[i]);
+        c[col::SIN].push(sc * w.sin());
+        c[col::COS].push(sc * w.cos());
+        c[col::BIAS].push(1.0);
+        c[col::K2].push(sc * tl * tl);
+        c[col::WINDING].push(-s.f_raw[i] * w / r);
+        c[col::STIFFNESS].push(sc * tl);
+        c[col::OFFSET].push(-sc * am.k_theta_r_at(rec.t[i]));
+        c[col::SKEW].push(-sc * am.k_theta_r_at(rec.t[i]) * raw_sd[i]);
+    }
+    for v in c.iter_mut() {
+        *v = s.chain.apply(v, s.dt);
+    }
+    c
+}
+
+/// Segment boundaries: `segments` contiguous, nearly equal row ranges.
+pub fn segment_bounds(n: usize, segments: usize) -> Vec<usize> {
+    (0..=segments).map(|k| k * n / segments).collect()
+}
+
+/// Per-segment Gram matrices `Σ v vᵀ` of the variables `[columns..., y, z]`.
+#[derive(Clone, Debug)]
+pub struct SegmentGrams {
+    /// Row ranges of the segments (`bounds[k]..bounds[k+1]`).
+    pub bounds: Vec<usize>,
+    /// `g[seg][i*M + j]`.
+    pub g: Vec<[f64; col::M * col::M]>,
+}
+
+impl SegmentGrams {
+    /// Accumulates in one pass over the rows; `z` may be empty (then zero).
+    pub fn accumulate(cols: &[Vec<f64>], y: &[f64], bounds: Vec<usize>) -> SegmentGrams {
+        let mut g = vec![[0.0; col::M * col::M]; bounds.len() - 1];
+        const NB: usize = col::Y + 1;
+        for (s, gs) in g.iter_mut().enumerate() {
+            let mut acc = [0.0f64; NB * NB];
+            for i in bounds[s]..bounds[s + 1] {
+                let mut v = [0.0f64; NB];
+                for (k, c) in cols.iter().enumerate() {
+                    v[k] = c[i];
+                }
+                v[col::Y] = y[i];
+                for a in 0..NB {
+                    let va = v[a];
+                    for b in a..NB {
+                        acc[a * NB + b] += va * v[b];
+                    }
+                }
+            }
+            for a in 0..NB {
+                for b in a..NB {
+                    gs[a * col::M + b] = acc[a * NB + b];
+                    gs[b * col::M + a] = acc[a * NB + b];
+                }
+            }
+        }
+        SegmentGrams { bounds, g }
+    }
+
+    /// Sets the `z` variable's row of every segment from a column.
+    pub fn set_z(&mut self, cols: &[Vec<f64>], y: &[f64], z: &[f64]) {
+        for (s, gs) in self.g.iter_mut().enumerate() {
+            let mut acc = [0.0f64; col::M];
+            for i in self.bounds[s]..self.bounds[s + 1] {
+                let zi = z[i];
+                for (k, c) in cols.iter().enumerate() {
+                    acc[k] += zi * c[i];
+                }
+                acc[col::Y] += zi * y[i];
+                acc[col::Z] += zi * zi;
+            }
+            for k in 0..col::M {
+                gs[col::Z * col::M + k] = acc[k];
+                gs[k * col::M + col::Z] = acc[k];
+            }
+        }
+    }
+
+    /// Number of segments.
+    pub fn len(&self) -> usize {
+        self.g.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.g.is_empty()
+    }
+
+    /// A copy whose `z` row is taken from precomputed per-segment rows.
+    pub fn with_z_rows(&self, rows: &[[f64; col::M]]) -> SegmentGrams {
+        let mut c = self.clone();
+        for (gs, r) in c.g.iter_mut().zip(rows) {
+            for k in 0..col::M {
+                gs[col::Z * col::M + k] = r[k];
+                gs[k * col::M + col::Z] = r[k];
+            }
+        }
+        c
+    }
+}
+
+/// Per-segment `z` rows (`Σ z·v_k`) for one backlash column.
+pub fn z_rows(cols: &[Vec<f64>], y: &[f64], z: &[f64], bounds: &[usize]) -> Vec<[f64; col::M]> {
+    (0..bounds.len() - 1)
+        .map(|s| {
+            let mut acc = [0.0f64; col::M];
+            for i in bounds[s]..bounds[s + 1] {
+                let zi = z[i];
+                if zi == 0.0 {
+                    continue;
+                }
+                for (k, c) in cols.iter().enumerate() {
+                    acc[k] += zi * c[i];
+                }
+                acc[col::Y] += zi * y[i];
+                acc[col::Z] += zi * zi;
+            }
+            acc
+        })
+        .collect()
+}
+
+/// Per backlash width of `grid`, the per-segment `z` rows (`Σ z·v_k`), in one pass over
+/// the rows for the whole grid (each width keeps its own dead-band and filter state).
+pub fn z_rows_grid(
+    rec: &Recording,
+    am: &ActuatorModel,
+    s: &Signals,
+    cols: &[Vec<f64>],
+    bounds: &[usize],
+    grid: &[f64],
+) -> Vec<Vec<[f64; col::M]>> {
+    let n = rec.len();
+    let base = match am.effects.backlash {
+        Some(x) => backlash(&rec.theta_s, x.b),
+        None => rec.theta_s.clone(),
+    };
+    let r0 = am.actuator.r0;
+    let gain: Vec<f64> = (0..n)
+        .map(|i| r0 / am.radius(rec.theta_w[i], rec.f[i]) * am.k_theta_r_at(rec.t[i]))
+        .collect();
+    let nb = grid.len();
+    let fs = 1.0 / s.dt;
+    let use_filter = s.chain.aa_order > 0 && s.chain.aa_cutoff < 0.45 * fs;
+    let mut filters: Vec<Option<dsp::Butterworth>> = (0..nb)
+        .map(|_| {
+            use_filter
+                .then(|| dsp::Butterworth::lowpass(s.chain.aa_order, s.chain.aa_cutoff, fs).ok())
+                .flatten()
+        })
+        .collect();
+    for f in filters.iter_mut().flatten() {
+        f.reset_to(0.0);
+    }
+    // without a resolvable filter: the group delay, as whole samples (rounded)
+    let lag = if use_filter || s.chain.aa_order == 0 {
+        0
+    } else {
+        (s.chain.group_delay() / s.dt).round() as usize
+    };
+    let mut end: Vec<f64> = vec![rec.theta_s.first().copied().unwrap_or(0.0); nb];
+    let half: Vec<f64> = grid.iter().map(|b| 0.5 * b).collect();
+    let mut hist: Vec<Vec<f64>> = vec![vec![0.0; lag + 1]; nb];
+    let mut out: Vec<Vec<[f64; col::M]>> = vec![vec![[0.0; col::M]; bounds.len() - 1]; nb];
+    let mut seg = 0;
+    for i in 0..n {
+        while i >= bounds[seg + 1] {
+            seg += 1;
+        }
+        let p = rec.theta_s[i];
+        let mut v = [0.0f64; col::M];
+        for (k, c) in cols.iter().enumerate() {
+            v[k] = c[i];
+        }
+        v[col::Y] = s.resid[i];
+        for k in 0..nb {
+            let e = &mut end[k];
+            if p - *e > half[k] {
+                *e = p - half[k];
+            } else if *e - p > half[k] {
+                *e = p + half[k];
+            }
+            let raw = gain[i] * (*e - base[i]);
+            let z = match &mut filters[k] {
+                Some(f) => f.process(raw),
+                None if lag > 0 => {
+                    let h = &mut hist[k];
+                    let slot = i % (lag + 1);
+                    let old = if i >= lag { h[slot] } else { 0.0 };
+                    h[slot] = raw;
+                    old
+                }
+                None => raw,
+            };
+            if z == 0.0 {
+                continue;
+            }
+            let acc = &mut out[k][seg];
+            for j in 0..col::Y + 1 {
+                acc[j] += z * v[j];
+            }
+            acc[col::Z] += z * z;
+        }
+    }
+    out
+}
+
+/// The backlash column for full width `b` against the model's spring end.
+pub fn backlash_column(rec: &Recording, am: &ActuatorModel, s: &Signals, b: f64) -> Vec<f64> {
+    let base = match am.effects.backlash {
+        Some(x) => backlash(&rec.theta_s, x.b),
+        None => rec.theta_s.clone(),
+    };
+    let se = backlash(&rec.theta_s, b);
+    let r0 = am.actuator.r0;
+    let z: Vec<f64> = (0..rec.len())
+        .map(|i| {
+            let sc = r0 / am.radius(rec.theta_w[i], rec.f[i]);
+            sc * am.k_theta_r_at(rec.t[i]) * (se[i] - base[i])
+        })
+        .collect();
+    s.chain.apply(&z, s.dt)
+}
+
+/// The servo stage: `θs(t) = θc(t − τ)` with `θc` linear between samples. Returns the
+/// residual sum of squares per segment for the delay `tau`, using every `stride`-th row.
+pub fn servo_sse(rec: &Recording, tau: f64, bounds: &[usize], stride: usize) -> Vec<f64> {
+    let d = tau / rec.dt();
+    let i0 = d.floor() as usize;
+    let fr = d - i0 as f64;
+    (0..bounds.len() - 1)
+        .map(|s| {
+            let mut acc = 0.0;
+            let mut i = bounds[s].max(i0 + 1);
+            while i < bounds[s + 1] {
+                let a = rec.theta_c[i - i0];
+                let b = rec.theta_c[i - i0 - 1];
+                let e = rec.theta_s[i] - (a + fr * (b - a));
+                acc += e * e;
+                i += stride;
+            }
+            acc
+        })
+        .collect()
+}
+
+/// The servo-stage model output θs for delay `tau`.
+pub fn servo_output(rec: &Recording, tau: f64) -> Vec<f64> {
+    delay_samples(&rec.theta_c, tau / rec.dt())
+}

@@ -1,0 +1,103 @@
+//! The reduced proof on concealed data (the full table: `winch diagnose-bench`).
+//! Few seeds, so each assertion is the bench's target applied to every run.
+
+use diagnose::bench::*;
+use diagnose::Options;
+use physics::EffectId;
+
+fn run(case: Case, seeds: std::ops::RangeInclusive<u64>, c: &Calibration) -> Vec<Outcome> {
+    seeds
+        .map(|s| run_case(&case, s, c, &Options::default()))
+        .collect()
+}
+
+fn plain(effect: EffectId, size: f64) -> Case {
+    Case {
+        variant: Variant::Plain,
+        effect: Some(effect),
+        size,
+        partner: None,
+    }
+}
+
+#[test]
+fn each_transmission_effect_at_a_third_of_the_noise_is_named_with_its_parameters() {
+    let c = calibrate(60.0);
+    let mut failures = Vec::new();
+    for id in EffectId::ALL {
+        if id == EffectId::ServoDelay {
+            continue;
+        }
+        for o in run(plain(id, 0.3), 1..=2, &c) {
+            let ok = o.named && o.param_error.is_some_and(|e| e <= 0.3) && o.extra.is_empty();
+            if !ok {
+                failures.push(format!(
+                    "{id} seed {}: named {} error {:?} extra {:?}",
+                    o.seed, o.named, o.param_error, o.extra
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn a_servo_delay_well_beyond_the_sampling_ambiguity_is_named() {
+    let c = calibrate(60.0);
+    for o in run(plain(EffectId::ServoDelay, 3.0), 1..=2, &c) {
+        assert!(o.named, "{o:?}");
+        assert!(o.param_error.is_some_and(|e| e <= 0.3), "{o:?}");
+    }
+}
+
+#[test]
+fn null_recordings_name_nothing_white_or_coloured() {
+    let c = calibrate(60.0);
+    for variant in [Variant::Null, Variant::NullColoured] {
+        let case = Case {
+            variant,
+            effect: None,
+            size: 0.0,
+            partner: None,
+        };
+        for o in run(case, 1001..=1006, &c) {
+            assert!(
+                o.extra.is_empty(),
+                "{variant:?} seed {} named {:?}",
+                o.seed,
+                o.extra
+            );
+        }
+    }
+}
+
+#[test]
+fn concealed_in_coloured_noise_or_mixed_or_late_it_is_still_found() {
+    let c = calibrate(60.0);
+    let cases = [
+        Case {
+            variant: Variant::Coloured,
+            effect: Some(EffectId::ViscousDamping),
+            size: 1.0,
+            partner: None,
+        },
+        Case {
+            variant: Variant::Mixed,
+            effect: Some(EffectId::DrumInertia),
+            size: 1.0,
+            partner: Some(EffectId::CoulombFriction),
+        },
+        Case {
+            variant: Variant::Partial,
+            effect: Some(EffectId::StiffnessChange),
+            size: 1.0,
+            partner: None,
+        },
+    ];
+    for case in cases {
+        for o in run(case, 1..=2, &c) {
+            assert!(o.named && o.param_error.is_some_and(|e| e <= 0.3), "{o:?}");
+            assert!(o.extra.is_empty(), "{o:?}");
+        }
+    }
+}
