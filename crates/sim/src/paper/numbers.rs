@@ -221,7 +221,7 @@ pub struct MaeByController {
 pub struct Test12 {
     /// max |f' − f_c| with f' filtered at 10 Hz, after the first 10 s [N].
     pub max_abs_error_n: f64,
-    /// max |f' − f_c| while the target force period T_c ≥ 2 s [N].
+    /// max |f' − f_c| where the target force period T_c has been ≥ 2 s for a second [N].
     pub max_abs_error_slow_force_n: f64,
     /// MAE_f* [N].
     pub mae_n: f64,

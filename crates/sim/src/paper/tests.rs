@@ -1107,7 +1107,11 @@ fn test12(
     let fsch = &s.force.schedule;
     let slow_force = w
         .clone()
-        .filter(|&i| fsch.period_at(r.daq.t[i]).0 >= 2.0)
+        // slow for at least the last second (the 10 Hz filter's memory)
+        .filter(|&i| {
+            let t = r.daq.t[i];
+            fsch.period_at(t).0 >= 2.0 && fsch.period_at(t - 1.0).0 >= 2.0
+        })
         .map(|i| e[i].abs())
         .fold(0.0, f64::max);
     let n = Test12 {
@@ -1160,7 +1164,7 @@ fn test12(
         title: "(From Test 12) Tracking a variable target force with a moving end effector".into(),
         paper: "The errors stay below about 0.2 N throughout the test (f filtered at 10 Hz).".into(),
         ours: format!(
-            "max |f' − f_c| = {:.3} N after the first 10 s, 99th percentile {:.3} N, MAE_f* {:.4} N. The peaks come once per force sweep, at its fastest periods (T_c → 0.7 s, 1.4 Hz): there the force feedforward lag alone, A·ω·τ_fs with τ_fs = τ_cs + T_d/2 + τ_aa ≈ {:.1} ms, is {:.3} N. While T_c ≥ 2 s the largest error is {:.3} N.",
+            "max |f' − f_c| = {:.3} N after the first 10 s, 99th percentile {:.3} N, MAE_f* {:.4} N. The peaks come once per force sweep, at its fastest periods (T_c → 0.7 s, 1.4 Hz): there the force feedforward lag alone, A·ω·τ_fs with τ_fs = τ_cs + T_d/2 + τ_aa ≈ {:.1} ms, is {:.3} N. Where T_c has been ≥ 2 s for a second, the largest error is {:.3} N.",
             n.max_abs_error_n, n.p99_abs_error_n, n.mae_n,
             ms(tau_fs), 2.0 * 2.0 * PI / 0.7 * tau_fs, n.max_abs_error_slow_force_n
         ),
