@@ -97,3 +97,48 @@ pub fn deployment(sb: &Sandbox, name: &str, edits: &[(&str, &str)]) -> PathBuf {
     std::fs::write(&p, text).expect("write deployment");
     p
 }
+
+/// The start-up contract every service binary keeps: with a missing `--config`, an
+/// unreadable file or an unknown key it exits non-zero with one line that names
+/// what is wrong. `exe` is the binary (`env!("CARGO_BIN_EXE_<name>")`).
+pub fn check_config_errors(exe: &str) {
+    let tag = format!(
+        "clitest_{}_{}",
+        Path::new(exe)
+            .file_name()
+            .map_or("bin".into(), |n| n.to_string_lossy().replace('-', "_")),
+        std::process::id()
+    );
+    let dir = std::env::temp_dir().join(format!("winch-{tag}"));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let run = |args: &[&str]| {
+        let out = Command::new(exe)
+            .args(args)
+            .env(runtime::ENV_PREFIX, format!("{tag}_"))
+            .env(runtime::ENV_ROOT, dir.join("iox2"))
+            .output()
+            .expect("the binary runs");
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(!out.status.success(), "{exe} {args:?} succeeded");
+        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
+        err
+    };
+    let err = run(&["--winch", "0"]);
+    assert!(err.contains("--config"), "{err}");
+    let err = run(&["--config", "/nonexistent/deployment.toml", "--winch", "0"]);
+    assert!(err.contains("/nonexistent/deployment.toml"), "{err}");
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/single.toml"
+    ))
+    .expect("config/single.toml");
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        good.replace("rate_hz = 200.0", "rate_hz = 200.0\nrat_hz = 3"),
+    )
+    .unwrap();
+    let err = run(&["--config", bad.to_str().unwrap(), "--winch", "0"]);
+    assert!(err.contains("rat_hz") && err.contains("bad.toml"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
