@@ -69,17 +69,9 @@ fn run() -> Result<(), Fatal> {
     let ack = svc.publisher::<LogAck>(topic::LOG_ACK)?;
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
     let ws = inputs.waitset();
-    let mut listeners = vec![ticks.listener()];
-    for i in 0..n {
-        listeners.extend([
-            sensors[i].listener(),
-            forces[i].listener(),
-            estimates[i].listener(),
-            cmds[i].listener(),
-            states[i].listener(),
-            truths[i].listener(),
-        ]);
-    }
+    // wake on the truth records only: each is the last message of its cycle, sent
+    // after all the others, so nothing is missed and the logger wakes once a cycle
+    let listeners: Vec<_> = truths.iter().map(|t| t.listener()).collect();
     let _g = listeners
         .into_iter()
         .map(|l| ws.attach_notification(l))

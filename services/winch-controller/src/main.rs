@@ -37,16 +37,19 @@ fn run() -> Result<(), Fatal> {
     let out = svc.publisher::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
     let ws = inputs.waitset();
-    let _g = [
-        sensors.listener(),
-        forces.listener(),
-        estimates.listener(),
-        plans.listener(),
-    ]
-    .into_iter()
-    .map(|l| ws.attach_notification(l))
-    .collect::<Result<Vec<_>, _>>()
-    .map_err(|e| Fatal(format!("{name}: cannot wait on inputs: {e:?}")))?;
+    // what can complete a cycle: in lockstep the estimate always comes last (it
+    // needs the sensor sample and the force command), in realtime the sensor sample
+    // starts the estimate wait
+    let wakers = match (mode, svc.args.replay) {
+        (_, true) => vec![estimates.listener(), plans.listener()],
+        (Mode::Lockstep, false) => vec![estimates.listener()],
+        (Mode::Realtime, false) => vec![sensors.listener(), estimates.listener()],
+    };
+    let _g = wakers
+        .into_iter()
+        .map(|l| ws.attach_notification(l))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Fatal(format!("{name}: cannot wait on inputs: {e:?}")))?;
     let (mut s_box, mut f_box, mut e_box) = (Inbox::new(64), Inbox::new(64), Inbox::new(64));
     let mut p_box = Inbox::new(64);
     let mut next: u64 = 0;

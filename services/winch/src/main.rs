@@ -57,6 +57,12 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // a closed pipe (`winch log info x | head`) ends the program quietly, as it does
+    // every Unix tool, instead of a panic in println!
+    // SAFETY: restoring the default disposition of one signal before any thread starts
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Paper {
