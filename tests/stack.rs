@@ -227,3 +227,63 @@ fn replay_reproduces_lockstep_and_realtime_runs_bit_for_bit() {
     );
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
 }
+
+#[test]
+fn a_killed_logger_is_restarted_into_a_new_segment() {
+    let sb = Sandbox::new("restart");
+    let cfg = deployment(
+        &sb,
+        "restart.toml",
+        &[("duration_s = 30.0", "duration_s = 4.0")],
+    );
+    let log = sb.path("run.wlog");
+    let mut child = sb
+        .command("winch")
+        .args([
+            "up",
+            cfg.to_str().unwrap(),
+            "--realtime",
+            "--record",
+            log.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // find this run's logger (its arguments name our log file) and SIGKILL it
+    let logger = (0..200).find_map(|_| {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        std::fs::read_dir("/proc")
+            .ok()?
+            .filter_map(|e| e.ok())
+            .find_map(|e| {
+                let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+                let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+                (cmd.contains("logger") && cmd.contains(log.to_str().unwrap()))
+                    .then(|| e.file_name().to_string_lossy().parse::<i32>().ok())
+                    .flatten()
+            })
+    });
+    let pid = logger.expect("the logger runs");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    assert!(std::process::Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // the first segment reads to its last whole frame; the restarted logger wrote a second
+    let first = runlog::read(&log).unwrap();
+    let second = runlog::read(&sb.path("run.1.wlog")).unwrap();
+    assert_eq!(second.segment, 1);
+    let (a, b) = (first.span().unwrap(), second.span().unwrap());
+    assert!(a.last < b.last, "{a:?} {b:?}");
+    assert!(b.last >= 790, "the new segment runs to the end: {b:?}");
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
