@@ -237,7 +237,7 @@ fn a_killed_logger_is_restarted_into_a_new_segment() {
         &[("duration_s = 30.0", "duration_s = 4.0")],
     );
     let log = sb.path("run.wlog");
-    let mut child = sb
+    let child = sb
         .command("winch")
         .args([
             "up",
