@@ -257,7 +257,11 @@ pub fn cleanup_dead_nodes() -> Result<usize, String> {
 }
 
 /// Logs to stderr, filtered by `RUST_LOG` (default `warn`), once per process.
+/// iceoryx2's own log says only errors unless `IOX2_LOG_LEVEL` asks for more (its
+/// warning that no iceoryx2 config file exists is expected: every deployment sets its
+/// namespace in code).
 pub fn init_tracing() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     let _ = tracing_subscriber::fmt()
