@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::delay::sgn;
 use crate::error::{check_samples, invalid, ControlError};
-use crate::spring::{decimation, SpringEstimate};
+use crate::spring::{decimation, Decimator, SpringEstimate};
 use crate::wls::{weighted_least_squares, NormalEquations};
 
 /// Speed above which a sample counts as "moving" for the excitation check, rad/s
@@ -118,8 +118,7 @@ enum Accumulator {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WindowedModelEstimator {
     cfg: WindowedModelConfig,
-    decim: usize,
-    phase: usize,
+    decim: Decimator,
     rows: Vec<[f64; 5]>,
     ys: Vec<f64>,
     moving: Vec<bool>,
@@ -142,9 +141,8 @@ impl WindowedModelEstimator {
         };
         Ok(WindowedModelEstimator {
             fresh: acc.clone(),
-            decim: decimation(cfg.t0, cfg.dt)?,
+            decim: Decimator::new(cfg.t0, cfg.dt)?,
             cfg,
-            phase: 0,
             rows: vec![[0.0; 5]; cfg.k],
             ys: vec![0.0; cfg.k],
             moving: vec![false; cfg.k],
@@ -202,12 +200,7 @@ impl WindowedModelEstimator {
         {
             return None;
         }
-        let due = self.phase == 0;
-        self.phase += 1;
-        if self.phase >= self.decim {
-            self.phase = 0;
-        }
-        if !due {
+        if !self.decim.tick() {
             return None;
         }
         let d = theta_s - theta_w;

@@ -33,6 +33,39 @@ pub(crate) fn decimation(t0: f64, dt: f64) -> Result<usize, ControlError> {
     Ok(m as usize)
 }
 
+/// Counts control cycles and says which ones sample the buffer: every
+/// `round(t0/dt)`-th, starting with the first.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Decimator {
+    every: usize,
+    phase: usize,
+}
+
+impl Decimator {
+    /// One sample every `t0` at cycle time `dt` (see [`decimation`]).
+    pub(crate) fn new(t0: f64, dt: f64) -> Result<Self, ControlError> {
+        Ok(Decimator {
+            every: decimation(t0, dt)?,
+            phase: 0,
+        })
+    }
+
+    /// Advances one cycle; true when this cycle samples.
+    pub(crate) fn tick(&mut self) -> bool {
+        let due = self.phase == 0;
+        self.phase += 1;
+        if self.phase >= self.every {
+            self.phase = 0;
+        }
+        due
+    }
+
+    /// Cycles between samples.
+    pub(crate) fn every(&self) -> usize {
+        self.every
+    }
+}
+
 /// Parameters of [`WindowedSpringEstimator`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WindowedSpringConfig {
@@ -98,8 +131,7 @@ impl WindowedSpringConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WindowedSpringEstimator {
     cfg: WindowedSpringConfig,
-    decim: usize,
-    phase: usize,
+    decim: Decimator,
     defl: Vec<f64>,
     force: Vec<f64>,
     head: usize,
@@ -115,9 +147,8 @@ impl WindowedSpringEstimator {
     pub fn new(cfg: WindowedSpringConfig) -> Result<Self, ControlError> {
         cfg.validate()?;
         Ok(WindowedSpringEstimator {
-            decim: decimation(cfg.t0, cfg.dt)?,
+            decim: Decimator::new(cfg.t0, cfg.dt)?,
             cfg,
-            phase: 0,
             defl: vec![0.0; cfg.k],
             force: vec![0.0; cfg.k],
             head: 0,
@@ -136,12 +167,7 @@ impl WindowedSpringEstimator {
         if !(theta_w.is_finite() && theta_s.is_finite() && f.is_finite()) {
             return None;
         }
-        let due = self.phase == 0;
-        self.phase += 1;
-        if self.phase >= self.decim {
-            self.phase = 0;
-        }
-        if !due {
+        if !self.decim.tick() {
             return None;
         }
         let d = theta_s - theta_w;
@@ -272,8 +298,7 @@ impl RlsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RlsSpringEstimator {
     cfg: RlsConfig,
-    decim: usize,
-    phase: usize,
+    decim: Decimator,
     beta: [f64; 2],
     p: [[f64; 2]; 2],
     last_defl: Option<f64>,
@@ -294,9 +319,8 @@ impl RlsSpringEstimator {
             ));
         }
         let mut s = RlsSpringEstimator {
-            decim: decimation(cfg.t0, cfg.dt)?,
+            decim: Decimator::new(cfg.t0, cfg.dt)?,
             cfg,
-            phase: 0,
             beta: [0.0; 2],
             p: [[cfg.p0, 0.0], [0.0, cfg.p0]],
             last_defl: None,
@@ -335,17 +359,12 @@ impl RlsSpringEstimator {
         if !(theta_w.is_finite() && theta_s.is_finite() && f.is_finite()) {
             return None;
         }
-        let due = self.phase == 0;
-        self.phase += 1;
-        if self.phase >= self.decim {
-            self.phase = 0;
-        }
-        if !due {
+        if !self.decim.tick() {
             return None;
         }
         let d = theta_s - theta_w;
         let prev = self.last_defl.replace(d)?;
-        let rate = (d - prev).abs() / (self.decim as f64 * self.cfg.dt);
+        let rate = (d - prev).abs() / (self.decim.every() as f64 * self.cfg.dt);
         if rate < self.cfg.min_deflection_rate {
             return None;
         }
