@@ -33,6 +33,8 @@ pub struct Row {
 pub struct RunLog {
     /// The deployment's name.
     pub name: String,
+    /// The deployment file's text, as recorded.
+    pub deployment: String,
     /// lockstep or realtime.
     pub mode: String,
     /// Seed.
@@ -57,6 +59,7 @@ pub fn read(path: &Path) -> Result<RunLog, RecordError> {
     let h = r.header().clone();
     let mut log = RunLog {
         name: h.deployment_name,
+        deployment: h.deployment,
         mode: h.mode,
         seed: h.seed,
         segment: h.segment,

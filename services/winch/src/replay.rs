@@ -62,15 +62,11 @@ pub fn run(a: &ReplayArgs) -> Result<(), String> {
         return Err("winch replay: give --check (compare outputs bit for bit)".into());
     }
     let log = runlog::read(&a.file).map_err(|e| e.to_string())?;
-    let header = record::LogReader::open(&a.file)
-        .map_err(|e| e.to_string())?
-        .header()
-        .clone();
     let deployment_text = match &a.config {
         Some(p) => {
             std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))?
         }
-        None => header.deployment.clone(),
+        None => log.deployment.clone(),
     };
     runtime::Deployment::parse(&deployment_text, "the replayed deployment")
         .map_err(|e| e.to_string())?;
