@@ -3,9 +3,9 @@
 //! 2, by Actuator 2, which drives the motion by tracking a shaft angle trajectory.
 
 use crate::actuator::{ActuatorModel, ActuatorParams, DrumState};
+use crate::cable_winch::{solve_shaft_for_force, Winch};
 use crate::effects::{CoulombFriction, DrumInertia, Effects, ViscousDamping};
 use crate::error::{non_negative, positive, PhysicsError};
-use crate::servo::Servo;
 use dsp::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -104,42 +104,6 @@ pub struct WinchState {
     pub f: f64,
 }
 
-/// One winch of the rig with its cable.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct Winch {
-    model: ActuatorModel,
-    servo: Servo,
-    state: WinchState,
-    /// Unstretched cable length at θw = 0.
-    l0: f64,
-    /// Accumulated cable creep ζ_c [m].
-    creep: f64,
-    /// Lumped disturbance f4 (Gauss-Markov state) [N].
-    f4: f64,
-    /// The part of θw due to cable stretch and creep [rad].
-    stretch: f64,
-    /// The force without its inertia term at the current state [N].
-    base: f64,
-    /// The drum inertia seen at the mass, `(r0/r)·I_w,r/r` [kg].
-    added_mass: f64,
-}
-
-impl Winch {
-    /// The drum angle that makes the cable span `l_w` at force `f`, eq. (3):
-    /// `l_w = l0 − r0θw − ½k_rθw² + f·l_w/k0 + ζ_c`.
-    fn theta_w_for(&self, l_w: f64, f: f64, ea: f64, creep: f64) -> f64 {
-        let r0 = self.model.actuator.r0;
-        let k_r = self.model.k_r();
-        let s = self.l0 - l_w + f * l_w / ea + creep;
-        if k_r.abs() < 1e-12 {
-            s / r0
-        } else {
-            let disc = (r0 * r0 + 2.0 * k_r * s).max(0.0);
-            (disc.sqrt() - r0) / k_r
-        }
-    }
-}
-
 /// The rig: mass position `y` (up, away from the winches), both winches, and time.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MassSpringRig {
@@ -171,31 +135,8 @@ impl MassSpringRig {
         actuator2.validate()?;
         positive("rig.dt", dt)?;
         let mut rng = Rng::new(seed);
-        let make = |model: ActuatorModel, theta_s: f64, f: f64| -> Result<Winch, PhysicsError> {
-            let servo = Servo::new(
-                model.servo_delay(),
-                model.effects.servo_dynamics,
-                model.effects.backlash,
-                dt,
-                theta_s,
-            )?;
-            Ok(Winch {
-                model,
-                servo,
-                state: WinchState {
-                    theta_s,
-                    theta_w: 0.0,
-                    theta_w_dot: 0.0,
-                    theta_w_ddot: 0.0,
-                    f,
-                },
-                l0: params.cable_length * (1.0 - f / params.cable_ea),
-                creep: 0.0,
-                f4: 0.0,
-                stretch: 0.0,
-                base: f,
-                added_mass: 0.0,
-            })
+        let make = |model: ActuatorModel, theta_s: f64, f: f64| {
+            Winch::new(model, dt, theta_s, f, params.cable_length, params.cable_ea)
         };
         // Actuator 1 at rest with θw = 0 holds f1 when θ̃ gives f1 in the static model.
         let still = |m: &ActuatorModel, theta_s: f64| {
@@ -224,13 +165,8 @@ impl MassSpringRig {
                 reason: "Actuator 2 starts with a slack cable; raise its shaft offset",
             });
         }
-        let mut w1 = make(actuator1, theta_c1, f1)?;
-        let mut w2 = make(actuator2, theta_c2, f2)?;
-        for w in [&mut w1, &mut w2] {
-            let l = params.cable_length;
-            w.stretch = w.theta_w_for(l, w.state.f, params.cable_ea, 0.0)
-                - w.theta_w_for(l, 0.0, params.cable_ea, 0.0);
-        }
+        let w1 = make(actuator1, theta_c1, f1)?;
+        let w2 = make(actuator2, theta_c2, f2)?;
         let mut rig = MassSpringRig {
             params,
             winches: [w1, w2],
@@ -287,11 +223,7 @@ impl MassSpringRig {
         self.t += dt;
         // servos and disturbances to t_{n+1}
         for (w, cmd) in self.winches.iter_mut().zip([theta_c1, theta_c2]) {
-            w.state.theta_s = w.servo.step(cmd);
-            if let Some(d) = w.model.effects.lumped_disturbance {
-                let a = (-dt / d.correlation_time).exp();
-                w.f4 = a * w.f4 + d.std * (1.0 - a * a).sqrt() * self.rng.normal();
-            }
+            w.drive(cmd, dt, &mut self.rng);
         }
         self.evaluate(y_ddot);
     }
@@ -308,60 +240,8 @@ impl MassSpringRig {
             if i == 1 && !driven {
                 continue;
             }
-            // the drum follows the cable geometry and, with a lag, its stretch
-            let geometric = w.theta_w_for(l_w, 0.0, p.cable_ea, 0.0);
-            let target = w.theta_w_for(l_w, w.state.f, p.cable_ea, w.creep) - geometric;
-            let stretch = w.stretch + dt / (CABLE_LAG + dt) * (target - w.stretch);
-            let theta_w = geometric + stretch;
-            let r = w.model.radius(theta_w, w.state.f);
-            let theta_w_dot = -self.y_dot / r + (stretch - w.stretch) / dt;
-            w.stretch = stretch;
-            let q = DrumState {
-                theta_spring: w.servo.spring_end(),
-                theta_w,
-                theta_w_dot,
-            };
-            let s = w.model.force_split(t, &q, w.state.f, w.f4);
-            w.base = s.base;
-            w.added_mass = -s.inertia_gain / r;
-            w.state.theta_w = theta_w;
-            w.state.theta_w_dot = theta_w_dot;
-            w.state.theta_w_ddot = -y_ddot / r;
-            w.state.f = w.base + w.added_mass * y_ddot;
-            w.creep += p.cable_creep * w.state.f.max(0.0) * dt;
+            w.follow(t, dt, l_w, self.y_dot, y_ddot, p.cable_ea, p.cable_creep);
         }
-    }
-}
-
-/// The shaft angle at which the static force of `model` equals `f` (θw = 0, at rest),
-/// by Newton's method on the monotone spring characteristic.
-fn solve_shaft_for_force(
-    model: &ActuatorModel,
-    f: f64,
-    force: impl Fn(&ActuatorModel, f64) -> f64,
-) -> Result<f64, PhysicsError> {
-    let a = model.actuator;
-    let mut th = f / a.k_theta_r + a.theta_0;
-    for _ in 0..50 {
-        let g = force(model, th) - f;
-        if g.abs() < 1e-12 {
-            return Ok(th);
-        }
-        let h = 1e-6;
-        let d = (force(model, th + h) - force(model, th - h)) / (2.0 * h);
-        if !(d.is_finite() && d > 0.0) {
-            break;
-        }
-        th -= g / d;
-    }
-    if (force(model, th) - f).abs() < 1e-6 {
-        Ok(th)
-    } else {
-        Err(PhysicsError::InvalidParameter {
-            name: "actuator.k_theta_r",
-            value: a.k_theta_r,
-            reason: "no shaft angle gives the initial force (spring characteristic not monotone)",
-        })
     }
 }
 

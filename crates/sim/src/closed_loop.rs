@@ -157,7 +157,7 @@ pub struct Run {
     pub held_cycles: u64,
 }
 
-fn timing(name: &'static str, value: f64, reason: &'static str) -> SimError {
+pub(crate) fn timing(name: &'static str, value: f64, reason: &'static str) -> SimError {
     SimError::Timing {
         name,
         value,
@@ -166,7 +166,7 @@ fn timing(name: &'static str, value: f64, reason: &'static str) -> SimError {
 }
 
 /// Integer ratio `a/b`, if it is one.
-fn ratio(a: f64, b: f64) -> Option<usize> {
+pub(crate) fn ratio(a: f64, b: f64) -> Option<usize> {
     let r = a / b;
     let n = r.round();
     ((r - n).abs() < 1e-9 && n >= 1.0).then_some(n as usize)

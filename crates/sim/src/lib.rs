@@ -4,6 +4,10 @@
 
 pub mod analysis;
 pub mod closed_loop;
+pub mod lab;
 pub mod paper;
+pub mod world;
 
 pub use closed_loop::{run, CycleLog, DaqLog, Event, Plant, Run, Scenario, SimError, Truth};
+pub use lab::{LabPlant, LabScenario, MotionCapture};
+pub use world::World;
