@@ -1,0 +1,3 @@
+//! Shared by the integration tests and the bench.
+
+pub mod clarabel_qp;
