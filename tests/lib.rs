@@ -55,6 +55,48 @@ impl Sandbox {
         c
     }
 
+    /// The run directory `winch up` uses in this sandbox (the supervisor's status).
+    pub fn run_dir(&self) -> PathBuf {
+        self.dir.join("run")
+    }
+
+    /// The supervisor's last status, once it has written one.
+    pub fn status(&self) -> Option<runtime::supervision::Status> {
+        let text = std::fs::read_to_string(self.run_dir().join("status.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    /// Waits up to `timeout` for a status in which `pred` holds.
+    pub fn wait_status(
+        &self,
+        timeout: std::time::Duration,
+        pred: impl Fn(&runtime::supervision::Status) -> bool,
+    ) -> Option<runtime::supervision::Status> {
+        let until = std::time::Instant::now() + timeout;
+        while std::time::Instant::now() < until {
+            if let Some(s) = self.status().filter(|s| pred(s)) {
+                return Some(s);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        None
+    }
+
+    /// Starts `winch up CONFIG ARGS…` in the background, with its run directory in
+    /// the sandbox.
+    pub fn spawn_up(&self, config: &Path, args: &[&str]) -> std::process::Child {
+        std::fs::create_dir_all(self.run_dir()).expect("run dir");
+        self.command("winch")
+            .arg("up")
+            .arg(config)
+            .args(args)
+            .env(runtime::ENV_RUN_DIR, self.run_dir())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("winch up starts")
+    }
+
     /// Runs `winch` with arguments and returns its output.
     pub fn winch(&self, args: &[&str]) -> Output {
         self.command("winch")
@@ -84,13 +126,18 @@ impl Drop for Sandbox {
 
 /// The repository's deployment file, with `edits` applied as (from, to) text swaps.
 pub fn deployment(sb: &Sandbox, name: &str, edits: &[(&str, &str)]) -> PathBuf {
-    let mut text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../config/single.toml"
-    ))
-    .expect("config/single.toml");
+    deployment_from(sb, "single.toml", name, edits)
+}
+
+/// A deployment file of the repository's config/ (`single.toml`, `lab.toml`), with
+/// `edits` applied as (from, to) text swaps, written into the sandbox as `name`.
+pub fn deployment_from(sb: &Sandbox, base: &str, name: &str, edits: &[(&str, &str)]) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config")
+        .join(base);
+    let mut text = std::fs::read_to_string(&src).expect("a config/ file");
     for (a, b) in edits {
-        assert!(text.contains(a), "{a} not in config/single.toml");
+        assert!(text.contains(a), "{a} not in config/{base}");
         text = text.replace(a, b);
     }
     let p = sb.path(name);
@@ -141,4 +188,19 @@ pub fn check_config_errors(exe: &str) {
     let err = run(&["--config", bad.to_str().unwrap(), "--winch", "0"]);
     assert!(err.contains("rat_hz") && err.contains("bad.toml"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Sends `signal` to a process.
+pub fn signal(pid: u32, signal: i32) {
+    // SAFETY: kill(2) on a pid the test read from the supervisor's status
+    let r = unsafe { libc::kill(pid as i32, signal) };
+    assert_eq!(r, 0, "kill({pid}, {signal})");
+}
+
+/// The pid of a running process of the deployment, by its label (`estimator[0]`).
+pub fn pid_of(s: &runtime::supervision::Status, label: &str) -> Option<u32> {
+    s.processes
+        .iter()
+        .find(|p| p.label == label && p.pid != 0)
+        .map(|p| p.pid)
 }

@@ -156,7 +156,8 @@ fn a_log_cut_anywhere_reads_to_its_last_whole_frame() {
     let whole = runlog::read(&log).unwrap();
     assert!(whole.torn_tail.is_none());
     let mut rng = dsp::Rng::new(11);
-    let header_end = 400; // well inside the first data frames
+    // anywhere after the header (a log cut inside its header is not a log)
+    let header_end = record::LogReader::open(&log).unwrap().data_start() as usize + 1;
     for _ in 0..40 {
         let cut = header_end + (rng.next_u64() as usize) % (bytes.len() - header_end);
         let p = sb.path("cut.wlog");

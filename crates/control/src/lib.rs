@@ -12,6 +12,7 @@
 //! * [`feedforward_eq7`], [`predictive_eq17`], [`model_correcting_eq21`]
 //! * [`mae_f_star`] (6)
 //! * [`Estimator`], [`Controller`]: the per-cycle loop of one winch.
+//! * [`Watchdog`], [`ForceFallback`]: what a winch does when part of its loop is gone.
 //!
 //! Pure library: no I/O, no clock; the per-cycle functions (`step`, `update`,
 //! `push`, `predict`) neither allocate nor lock. Invalid parameters give a
@@ -28,6 +29,7 @@ pub mod controller;
 pub mod cycle;
 pub mod delay;
 pub mod error;
+pub mod failsafe;
 pub mod limits;
 pub mod metrics;
 pub mod model;
@@ -43,6 +45,7 @@ pub use cycle::{
 };
 pub use delay::{delay_eq18, delay_eq19, sgn};
 pub use error::ControlError;
+pub use failsafe::{DriveMode, ForceFallback, SafetyConfig, Watchdog};
 pub use limits::{ParamLimiter, ParamMode, RateLimiter};
 pub use metrics::mae_f_star;
 pub use model::{

@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 /// Version of this contract; a process refuses a deployment that names another.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Most winches a deployment can have.
 pub const MAX_WINCHES: usize = 8;
@@ -18,13 +18,17 @@ pub const NO_STAMP: u64 = u64::MAX;
 
 /// The master's clock: cycle `stamp` starts at simulated time `t`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::Tick.v1")]
+#[type_name("winch::Tick.v2")]
 #[repr(C)]
 pub struct Tick {
     /// Cycle number k.
     pub stamp: u64,
     /// Cycle start time [s].
     pub t: f64,
+    /// Realtime: when the cycle was due to start, CLOCK_MONOTONIC [ns] (every process
+    /// of the machine shares that clock and measures its own lateness against it).
+    /// 0 in lockstep, so lockstep logs stay free of wall-clock facts.
+    pub release_ns: u64,
     /// 1 when this is the last cycle: every process ends after it.
     pub last: u8,
     /// Padding.
@@ -236,6 +240,81 @@ pub struct DriveState {
     pub theta_target: f64,
 }
 
+/// The floating body's measured motion (`platform/motion`, from the motion-capture
+/// system through sensor-acq; `platform/mocap` from fake-hardware).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Motion.v1")]
+#[repr(C)]
+pub struct MotionMsg {
+    /// Cycle k.
+    pub stamp: u64,
+    /// Surge, sway [m] and yaw [rad].
+    pub pose: [f64; 3],
+    /// Surge, sway speed [m/s] and yaw rate [rad/s].
+    pub vel: [f64; 3],
+    /// 1 when the measurement is usable.
+    pub valid: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+impl MotionMsg {
+    /// The physics form, when valid.
+    pub fn motion(&self) -> Option<physics::Motion> {
+        (self.valid == 1 && self.pose.iter().chain(&self.vel).all(|v| v.is_finite())).then(|| {
+            physics::Motion {
+                pose: physics::Pose {
+                    x: self.pose[0],
+                    y: self.pose[1],
+                    psi: self.pose[2],
+                },
+                vel: self.vel,
+            }
+        })
+    }
+}
+
+/// One classic CAN frame on a shared-memory bus (`bus/{name}`): the in-memory
+/// bus between processes. Every port sees every frame; `sender` tells a port its own.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::CanFrame.v1")]
+#[repr(C)]
+pub struct CanFrameMsg {
+    /// The sending port (unique per process and port).
+    pub sender: u64,
+    /// 11-bit COB-ID.
+    pub id: u16,
+    /// Data length 0..=8.
+    pub len: u8,
+    /// Padding.
+    pub _pad: [u8; 5],
+    /// Data bytes.
+    pub data: [u8; 8],
+}
+
+/// The servo driver's bus report of a cycle (`winch/i/bus_load`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::BusLoad.v1")]
+#[repr(C)]
+pub struct BusLoadMsg {
+    /// Cycle k.
+    pub stamp: u64,
+    /// Frames seen on the bus in the cycle.
+    pub frames: u32,
+    /// Bits they took (with stuffing).
+    pub bits: u32,
+    /// Fraction of the bus capacity in the cycle.
+    pub load: f64,
+    /// CiA 402 state of the drive (statusword).
+    pub statusword: u16,
+    /// Last EMCY error code (0: none).
+    pub emcy: u16,
+    /// 1 while the drive is in operation enabled.
+    pub enabled: u8,
+    /// Padding.
+    pub _pad: [u8; 3],
+}
+
 /// The simulator's truth for a winch at a cycle (`winch/i/truth`, fake hardware only).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("winch::Truth.v1")]
@@ -264,7 +343,7 @@ pub struct TruthMsg {
 /// In a replay, which inputs a process consumes for cycle `stamp` (`winch/i/plan/...`):
 /// the stamps its recorded output names.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::Plan.v1")]
+#[type_name("winch::Plan.v2")]
 #[repr(C)]
 pub struct Plan {
     /// Cycle k of the output.
@@ -275,6 +354,33 @@ pub struct Plan {
     pub force_stamp: u64,
     /// Estimate to consume (controller; `NO_STAMP`: none).
     pub estimate_stamp: u64,
+    /// Estimator: the generation the recorded output carries (a hot swap raised it
+    /// during the run); 0: the process's own.
+    pub generation: u64,
+}
+
+/// The hot-swap handshake of a winch's estimators (`winch/i/estimator_swap`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("winch::Swap.v1")]
+#[repr(C)]
+pub struct SwapMsg {
+    /// Cycle: of the state handed over (`STATE_READY`).
+    pub stamp: u64,
+    /// The generation handing over.
+    pub from_generation: u64,
+    /// The generation taking over.
+    pub to_generation: u64,
+    /// [`SwapMsg::REQUEST`] or [`SwapMsg::STATE_READY`].
+    pub kind: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
+}
+
+impl SwapMsg {
+    /// The new generation asks for the state.
+    pub const REQUEST: u8 = 1;
+    /// The old generation wrote its state after cycle `stamp`.
+    pub const STATE_READY: u8 = 2;
 }
 
 /// The logger's progress (`log/ack`): every cycle up to `stamp` is written.
@@ -288,7 +394,7 @@ pub struct LogAck {
 
 /// A process's sign of life (`health/heartbeat`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::Heartbeat.v1")]
+#[type_name("winch::Heartbeat.v2")]
 #[repr(C)]
 pub struct Heartbeat {
     /// OS process id.
@@ -299,10 +405,20 @@ pub struct Heartbeat {
     pub winch: u8,
     /// Padding.
     pub _pad: [u8; 2],
-    /// Last cycle handled.
+    /// Last cycle handled ([`NO_STAMP`] before the first: the process is ready).
     pub cycle: u64,
-    /// Cycles handled late (deadline missed) so far.
+    /// The service's own count of cycles it could not handle normally so far
+    /// (missed, held or limited, as the service defines it).
     pub late: u64,
+    /// Realtime: p99 of this process's cycle lateness (its output for cycle k after
+    /// cycle k's release) over its recent cycles [µs]; 0 in lockstep.
+    pub lateness_p99_us: f32,
+    /// Realtime: the largest of those [µs].
+    pub lateness_max_us: f32,
+    /// Controllers: RMS of f_c − f over their recent cycles [N]; otherwise 0.
+    pub force_error_rms: f32,
+    /// Padding.
+    pub _pad2: [u8; 4],
 }
 
 /// The services of a deployment.
@@ -402,6 +518,19 @@ pub mod topic {
     pub const SERVO_STATE: &str = "servo_state";
     /// Simulator truth.
     pub const TRUTH: &str = "truth";
+    /// The servo driver's bus report.
+    pub const BUS_LOAD: &str = "bus_load";
+    /// The estimators' hot-swap handshake.
+    pub const ESTIMATOR_SWAP: &str = "estimator_swap";
+    /// The body's motion from sensor-acq.
+    pub const MOTION: &str = "platform/motion";
+    /// The motion-capture reading from fake-hardware.
+    pub const MOCAP: &str = "platform/mocap";
+
+    /// `bus/{name}`: an in-memory CAN bus between processes.
+    pub fn can_bus(name: &str) -> String {
+        format!("bus/{name}")
+    }
     /// Replay plan of the estimator.
     pub const PLAN_ESTIMATOR: &str = "plan/estimator";
     /// Replay plan of the controller.
@@ -564,6 +693,8 @@ macro_rules! stamped {
 }
 stamped!(
     Tick,
+    MotionMsg,
+    BusLoadMsg,
     Daq,
     Sensor,
     ForceCmd,

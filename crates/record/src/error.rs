@@ -43,6 +43,14 @@ pub enum RecordError {
         /// What is wrong, with its byte offset.
         reason: String,
     },
+    /// A snapshot file is damaged or not a snapshot.
+    #[error("{path}: bad snapshot: {why}")]
+    Corrupt {
+        /// The file.
+        path: String,
+        /// What is wrong, with its byte offset where it has one.
+        why: String,
+    },
     /// [`crate::LogWriter::create`] refused to overwrite an existing file.
     #[error("{path}: already exists (refusing to overwrite a log; use create_or_truncate)")]
     Exists {

@@ -91,6 +91,7 @@ mod error;
 mod frame;
 mod reader;
 pub mod runlog;
+pub mod snapshot;
 mod writer;
 
 use serde::{Deserialize, Serialize};

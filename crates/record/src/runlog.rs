@@ -85,6 +85,54 @@ pub fn read(path: &Path) -> Result<RunLog, RecordError> {
     Ok(log)
 }
 
+/// The file of segment `seg` of the run log `path`: `run.wlog` itself for 0, then
+/// `run.1.wlog`, `run.2.wlog`… (a restarted logger writes the next one).
+pub fn segment_path(path: &Path, seg: u32) -> std::path::PathBuf {
+    if seg == 0 {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map_or("run".into(), |s| s.to_string_lossy().to_string());
+    let file = match path.extension() {
+        Some(e) => format!("{stem}.{seg}.{}", e.to_string_lossy()),
+        None => format!("{stem}.{seg}"),
+    };
+    path.with_file_name(file)
+}
+
+/// The segment files of a run that exist, in order.
+pub fn segment_paths(path: &Path) -> Vec<std::path::PathBuf> {
+    (0..)
+        .map(|s| segment_path(path, s))
+        .take_while(|p| p.exists())
+        .collect()
+}
+
+/// A whole run: every segment read and merged in cycle order, and the logger's own
+/// outages, the cycles between one segment's last and the next one's first.
+pub fn read_run(path: &Path) -> Result<(RunLog, Vec<(u64, u64)>), RecordError> {
+    let mut merged = read(path)?;
+    let mut outages = Vec::new();
+    let mut last = merged.span().map(|s| s.last);
+    for p in segment_paths(path).iter().skip(1) {
+        let seg = read(p)?;
+        let span = seg.span();
+        if let (Some(l), Some(s)) = (last, &span) {
+            if s.first > l + 1 {
+                outages.push((l + 1, s.first - 1));
+            }
+        }
+        last = span.map(|s| s.last).or(last);
+        merged.entries.extend(seg.entries);
+        merged.damaged.extend(seg.damaged);
+        merged.torn_tail = merged.torn_tail.or(seg.torn_tail);
+        merged.bytes += seg.bytes;
+    }
+    merged.entries.sort_by_key(|e| e.order_key());
+    Ok((merged, outages))
+}
+
 impl RunLog {
     /// The winches that appear.
     pub fn winches(&self) -> Vec<u8> {

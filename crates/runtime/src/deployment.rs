@@ -1,6 +1,7 @@
 //! The deployment file every service reads: what runs, at which rate, for how long,
 //! and the world fake-hardware simulates.
 
+use crate::supervision::SupervisorSection;
 use control::{ControllerKind, DelayMode};
 use physics::{Configuration, EeTrajectory, ForceTrajectory};
 use serde::{Deserialize, Serialize};
@@ -95,6 +96,9 @@ pub enum WorldPreset {
     PaperSweep,
     /// Configuration 1 (fixed end effector).
     PaperFixed,
+    /// The lab: a floating model in the plane held by several winches' cables,
+    /// `[platform]`, `[waves]`, `[[winch]]`, `[mooring]`, `[allocation]`.
+    MooredPlatform,
 }
 
 /// Target force shapes of Table 2b.
@@ -115,8 +119,13 @@ pub enum ForceShape {
 pub struct WorldSection {
     /// The rig and trajectory.
     pub preset: WorldPreset,
-    /// The target force shape.
+    /// The target force shape (the paper's rig).
+    #[serde(default = "default_force")]
     pub force: ForceShape,
+    /// Moored platform: the number of winches when no `[[winch]]` lists them (they
+    /// are then spread evenly round the model, 4 at the corners of a 4 m square).
+    #[serde(default)]
+    pub winches: Option<usize>,
     /// Constant target force [N] (with `force = "constant"`).
     #[serde(default = "default_f_c")]
     pub f_c: f64,
@@ -125,6 +134,10 @@ pub struct WorldSection {
     /// simulation steps at twice this rate.
     #[serde(default = "default_daq_rate")]
     pub daq_rate_hz: f64,
+}
+
+fn default_force() -> ForceShape {
+    ForceShape::Constant
 }
 
 fn default_daq_rate() -> f64 {
@@ -168,7 +181,7 @@ fn default_mu() -> f64 {
     sim::paper::MU
 }
 
-/// `[servo_driver]`: what the driver lets through to the drive.
+/// `[servo_driver]`: what the driver lets through to the drive, and the bus.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DriverSection {
@@ -176,6 +189,64 @@ pub struct DriverSection {
     pub max_step: f64,
     /// Largest rate of θ_c [rad/s].
     pub max_rate: f64,
+    /// The servo bus: `"direct"` (fake-hardware's typed drive messages, no
+    /// protocol), `"memory:NAME"` (CANopen CiA 402 on an in-memory bus between
+    /// processes) or `"socketcan:IFACE"`; one for every winch, or a list with one
+    /// per winch. Drives on one bus get node ids 1, 2, … in winch order.
+    #[serde(default)]
+    pub bus: BusChoice,
+    /// CAN bit rate [bit/s].
+    #[serde(default = "default_bitrate")]
+    pub bitrate: u32,
+    /// Drive encoder counts per motor revolution (default: the simulated motor
+    /// encoder's resolution).
+    #[serde(default)]
+    pub counts_per_rev: Option<u32>,
+    /// Motor revolutions per shaft revolution.
+    #[serde(default = "default_gear")]
+    pub gear_ratio: f64,
+}
+
+fn default_bitrate() -> u32 {
+    1_000_000
+}
+
+fn default_gear() -> f64 {
+    1.0
+}
+
+/// `servo_driver.bus`: one bus for all winches or one per winch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BusChoice {
+    /// Every winch on this bus.
+    All(String),
+    /// Winch i on entry i.
+    PerWinch(Vec<String>),
+}
+
+impl Default for BusChoice {
+    fn default() -> Self {
+        BusChoice::All("direct".into())
+    }
+}
+
+/// Where one winch's drive is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DriveLink {
+    /// fake-hardware's typed drive messages.
+    Direct,
+    /// CANopen: the bus and this drive's node id on it.
+    CanOpen {
+        /// The bus.
+        bus: canopen::BusSpec,
+        /// The bus as written in the file (its key for processes sharing it).
+        name: String,
+        /// Node id 1..=127.
+        node: u8,
+        /// Every winch on this bus, in node order (the first produces SYNC).
+        winches: Vec<usize>,
+    },
 }
 
 /// A whole deployment file.
@@ -192,6 +263,28 @@ pub struct Deployment {
     pub controller: ControllerSection,
     /// `[servo_driver]`.
     pub servo_driver: DriverSection,
+    /// `[supervisor]`: restart policies (optional).
+    #[serde(default)]
+    pub supervisor: SupervisorSection,
+    /// `[safety]`: what a winch does when part of its loop is gone (optional).
+    #[serde(default)]
+    pub safety: control::SafetyConfig,
+    /// Moored platform: the floating model (`[platform]`, default the lab's).
+    #[serde(default)]
+    pub platform: Option<physics::PlatformParams>,
+    /// Moored platform: the waves (`[waves]`, default the lab's).
+    #[serde(default)]
+    pub waves: Option<physics::WaveParams>,
+    /// Moored platform: the winches and their cables (`[[winch]]`; default
+    /// `world.winches` spread round the model).
+    #[serde(default)]
+    pub winch: Vec<physics::LabWinch>,
+    /// Moored platform: the numerical mooring (`[mooring]`, default the lab's).
+    #[serde(default)]
+    pub mooring: Option<mooring::MooringParams>,
+    /// Moored platform: the force allocation (`[allocation]`, default the lab's).
+    #[serde(default)]
+    pub allocation: Option<mooring::AllocationParams>,
 }
 
 impl Deployment {
@@ -258,9 +351,41 @@ impl Deployment {
                 format!("{} must be > 0", d.max_rate),
             ));
         }
+        self.check_buses()
+            .map_err(|(key, reason)| bad(&key, reason))?;
+        self.safety
+            .validate()
+            .map_err(|(key, reason)| bad(key, reason))?;
+        self.supervisor
+            .check()
+            .map_err(|(key, reason)| bad(&key, reason))?;
         let sc = self.scenario();
         // the world and the estimator/controller must be buildable
-        sim::Plant::new(&sc).map_err(|e| bad("world", e.to_string()))?;
+        if self.has_platform() {
+            let n = self.winches();
+            if n == 0 || n > msgs::MAX_WINCHES {
+                return Err(bad(
+                    "world.winches",
+                    format!("{n} winches; 1 to {} are supported", msgs::MAX_WINCHES),
+                ));
+            }
+            self.check_outer_loop()
+                .map_err(|(key, reason)| bad(&key, reason))?;
+            sim::LabPlant::new(&self.lab_scenario()).map_err(|e| bad("world", e.to_string()))?;
+        } else {
+            if !self.winch.is_empty()
+                || self.platform.is_some()
+                || self.waves.is_some()
+                || self.mooring.is_some()
+                || self.allocation.is_some()
+            {
+                return Err(bad(
+                    "world.preset",
+                    "[platform], [waves], [[winch]], [mooring] and [allocation] need preset = \"moored-platform\"".into(),
+                ));
+            }
+            sim::Plant::new(&sc).map_err(|e| bad("world", e.to_string()))?;
+        }
         control::Estimator::new(sc.estimator).map_err(|e| bad("estimator", e.to_string()))?;
         control::Controller::new(sc.controller).map_err(|e| bad("controller", e.to_string()))?;
         Ok(())
@@ -276,9 +401,152 @@ impl Deployment {
         (self.deployment.duration_s * self.deployment.rate_hz).round() as u64
     }
 
-    /// The number of winches (one in this deployment form).
+    /// The number of force-controlled winches.
     pub fn winches(&self) -> usize {
-        1
+        if self.has_platform() {
+            self.lab_winches().len()
+        } else {
+            1
+        }
+    }
+
+    /// Whether the world is the moored platform (with a motion-capture system and
+    /// a numerical mooring in the outer loop).
+    pub fn has_platform(&self) -> bool {
+        self.world.preset == WorldPreset::MooredPlatform
+    }
+
+    /// The lab's winches: `[[winch]]`, or `world.winches` spread round the model.
+    pub fn lab_winches(&self) -> Vec<physics::LabWinch> {
+        if self.winch.is_empty() {
+            physics::lab_winches(self.world.winches.unwrap_or(4))
+        } else {
+            self.winch.clone()
+        }
+    }
+
+    /// The outer loop's numerical substructure and force allocation.
+    pub fn outer_loop_params(&self) -> mooring::OuterLoopParams {
+        let lab = mooring::OuterLoopParams::lab();
+        mooring::OuterLoopParams {
+            mooring: self.mooring.clone().unwrap_or(lab.mooring),
+            allocation: self.allocation.clone().unwrap_or(lab.allocation),
+        }
+    }
+
+    /// The outer loop of the moored platform, at rest before its first cycle.
+    pub fn outer_loop(&self) -> Result<mooring::OuterLoop, mooring::ConfigError> {
+        let cables: Vec<_> = self.lab_winches().iter().map(|w| w.geometry).collect();
+        mooring::OuterLoop::new(&self.outer_loop_params(), &cables, self.td())
+    }
+
+    /// The tensions the winches hold at rest: the outer loop's preferred tension,
+    /// where it starts too, so that cycle 0 has no jump.
+    fn initial_tensions(&self) -> Vec<f64> {
+        vec![self.outer_loop_params().allocation.f_pre; self.lab_winches().len()]
+    }
+
+    fn check_outer_loop(&self) -> Result<(), (String, String)> {
+        let p = self.outer_loop_params();
+        p.validate()
+            .and_then(|_| self.outer_loop().map(|_| ()))
+            .map_err(|e| (e.key().to_string(), e.to_string()))
+    }
+
+    /// The moored platform's world as the simulator knows it.
+    pub fn lab_scenario(&self) -> sim::LabScenario {
+        let winches = self.lab_winches();
+        let n = winches.len();
+        let mut s = sim::LabScenario::lab(n, self.deployment.duration_s, self.deployment.seed);
+        s.td = self.td();
+        s.sensors.daq_rate = self.world.daq_rate_hz;
+        s.physics_rate = 2.0 * self.world.daq_rate_hz;
+        if let Some(p) = self.platform {
+            s.platform = p;
+        }
+        if let Some(w) = self.waves {
+            s.waves = w;
+        }
+        s.winches = winches;
+        s.initial_tension = self.initial_tensions();
+        s
+    }
+
+    /// The bus of winch `i` as written.
+    fn bus_name(&self, i: usize) -> &str {
+        match &self.servo_driver.bus {
+            BusChoice::All(b) => b,
+            BusChoice::PerWinch(v) => v.get(i).map_or("direct", String::as_str),
+        }
+    }
+
+    /// Where winch `i`'s drive is.
+    pub fn drive_link(&self, i: usize) -> Result<DriveLink, String> {
+        let name = self.bus_name(i);
+        if name == "direct" {
+            return Ok(DriveLink::Direct);
+        }
+        let bus = canopen::BusSpec::parse(name).map_err(|e| e.to_string())?;
+        let winches: Vec<usize> = (0..self.winches())
+            .filter(|&j| self.bus_name(j) == name)
+            .collect();
+        let node = winches.iter().position(|&j| j == i).unwrap_or(0) + 1;
+        Ok(DriveLink::CanOpen {
+            bus,
+            name: name.to_string(),
+            node: node as u8,
+            winches,
+        })
+    }
+
+    /// Encoder scale of the drives.
+    pub fn position_scale(&self) -> Result<canopen::PositionScale, String> {
+        let cpr = self
+            .servo_driver
+            .counts_per_rev
+            .unwrap_or(self.scenario().sensors.motor_encoder_counts);
+        canopen::PositionScale::new(cpr, self.servo_driver.gear_ratio).map_err(|e| e.to_string())
+    }
+
+    /// Checks the servo bus settings: every bus named well, one list entry per
+    /// winch, and no bus asked to carry more drives at this rate than it can.
+    fn check_buses(&self) -> Result<(), (String, String)> {
+        if let BusChoice::PerWinch(v) = &self.servo_driver.bus {
+            if v.len() != self.winches() {
+                return Err((
+                    "servo_driver.bus".into(),
+                    format!("lists {} buses for {} winches", v.len(), self.winches()),
+                ));
+            }
+        }
+        for i in 0..self.winches() {
+            match self.drive_link(i) {
+                Err(e) => return Err(("servo_driver.bus".into(), e)),
+                Ok(DriveLink::CanOpen {
+                    node: 1, winches, ..
+                }) => {
+                    canopen::bus_load::check(
+                        winches.len() as u32,
+                        self.deployment.rate_hz,
+                        self.servo_driver.bitrate,
+                    )
+                    .map_err(|e| ("servo_driver.bus".to_string(), e.to_string()))?;
+                }
+                Ok(_) => {}
+            }
+        }
+        self.position_scale()
+            .map(|_| ())
+            .map_err(|e| ("servo_driver.counts_per_rev".into(), e))
+    }
+
+    /// The simulated world fake-hardware runs, at rest at cycle 0.
+    pub fn world(&self) -> Result<Box<dyn sim::World>, sim::SimError> {
+        if self.has_platform() {
+            Ok(Box::new(sim::LabPlant::new(&self.lab_scenario())?))
+        } else {
+            Ok(Box::new(sim::Plant::new(&self.scenario())?))
+        }
     }
 
     /// The whole world as the simulator knows it, estimator and controller included.
@@ -293,7 +561,11 @@ impl Deployment {
                 Configuration::Driven,
                 EeTrajectory::sweeping(driver_offset(amp), 10),
             ),
-            WorldPreset::PaperFixed => (Configuration::FixedEndEffector, EeTrajectory::fixed(0.0)),
+            // the lab's world is `lab_scenario`; from this one its winches take the
+            // estimator, controller and sensor settings, which the rig does not touch
+            WorldPreset::PaperFixed | WorldPreset::MooredPlatform => {
+                (Configuration::FixedEndEffector, EeTrajectory::fixed(0.0))
+            }
         };
         let force = match self.world.force {
             ForceShape::Constant => ForceTrajectory::constant(self.world.f_c),
@@ -341,7 +613,7 @@ mode = "lockstep"
 rate_hz = 200.0
 duration_s = 2.0
 seed = 3
-protocol = 1
+protocol = 2
 [world]
 preset = "paper-fast"
 force = "constant"
@@ -384,7 +656,7 @@ max_rate = 100.0
         .unwrap_err()
         .to_string();
         assert!(e.contains("`world`") && e.contains("td"), "{e}");
-        let e = Deployment::parse(&GOOD.replace("protocol = 1", "protocol = 9"), "x.toml")
+        let e = Deployment::parse(&GOOD.replace("protocol = 2", "protocol = 9"), "x.toml")
             .unwrap_err()
             .to_string();
         assert!(e.contains("deployment.protocol"), "{e}");

@@ -3,16 +3,20 @@
 //! with wake-up events, a wait on several inputs, heartbeats, shutdown on
 //! SIGINT/SIGTERM, and tracing. A service is a thin `main` over these.
 
+pub mod can;
+pub mod clock;
 pub mod deployment;
 pub mod inbox;
 pub mod ports;
+pub mod supervision;
 
-pub use deployment::{Deployment, DeploymentError, Mode};
+pub use deployment::{BusChoice, Deployment, DeploymentError, DriveLink, Mode};
 pub use inbox::Inbox;
+use msgs::topic as msgs_topic;
 pub use ports::{Inputs, Pub, Sub};
 
 use iceoryx2::prelude::*;
-use msgs::{Heartbeat, ServiceKind};
+use msgs::{Heartbeat, ServiceKind, Tick};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -21,6 +25,9 @@ use std::sync::Arc;
 pub const ENV_PREFIX: &str = "WINCH_IOX_PREFIX";
 /// Environment variable with the iceoryx2 root path of the deployment.
 pub const ENV_ROOT: &str = "WINCH_IOX_ROOT";
+/// Environment variable with the run's directory, where the supervisor keeps
+/// `status.json` (read by `winch status` and `winch top`).
+pub const ENV_RUN_DIR: &str = "WINCH_RUN_DIR";
 
 /// A service's failure: one line, then a non-zero exit.
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +54,8 @@ pub struct Args {
     pub generation: u64,
     /// Consume inputs as a replay plan says (estimator, controller).
     pub replay: bool,
+    /// Estimator: take over from the running generation below this one (hot swap).
+    pub takeover: bool,
 }
 
 impl Args {
@@ -66,6 +75,7 @@ impl Args {
         let mut log = None;
         let mut generation = 1;
         let mut replay = false;
+        let mut takeover = false;
         let mut it = args.into_iter();
         while let Some(a) = it.next() {
             let mut value = |flag: &str| {
@@ -88,6 +98,7 @@ impl Args {
                     })?;
                 }
                 "--replay" => replay = true,
+                "--takeover" => takeover = true,
                 other => return Err(Fatal(format!("{name}: unknown argument `{other}`"))),
             }
         }
@@ -105,6 +116,7 @@ impl Args {
             log,
             generation,
             replay,
+            takeover,
         })
     }
 }
@@ -124,7 +136,16 @@ pub struct Service {
     stop: Arc<AtomicBool>,
     heartbeat: Pub<Heartbeat>,
     beat: Heartbeat,
+    last_beat_ns: u64,
+    ticks: Option<Sub<Tick>>,
+    clock: clock::CycleClock,
+    lateness: clock::Lateness,
+    force_sq: f64,
+    force_n: u32,
 }
+
+/// How often a service says it is alive [ns], whether or not cycles run.
+pub const HEARTBEAT_PERIOD_NS: u64 = 50_000_000;
 
 impl Service {
     /// Starts a service: arguments, deployment, tracing, signals, node, heartbeat.
@@ -162,6 +183,15 @@ impl Service {
             winch: args.winch.map_or(255, |w| w as u8),
             ..Heartbeat::default()
         };
+        // in realtime every process learns from the master's ticks when each cycle
+        // was due, and measures its own lateness against that
+        let ticks = match deployment.deployment.mode {
+            Mode::Realtime if kind != ServiceKind::FakeHardware => Some(
+                Sub::new(&node, msgs::topic::TICK).map_err(|e| Fatal(format!("{name}: {e}")))?,
+            ),
+            _ => None,
+        };
+        let clock = clock::CycleClock::new(deployment.td());
         Ok(Service {
             kind,
             args,
@@ -171,6 +201,12 @@ impl Service {
             stop,
             heartbeat,
             beat,
+            last_beat_ns: 0,
+            ticks,
+            clock,
+            lateness: clock::Lateness::default(),
+            force_sq: 0.0,
+            force_n: 0,
         })
     }
 
@@ -184,11 +220,69 @@ impl Service {
         self.stop.load(Ordering::SeqCst)
     }
 
-    /// Publishes a heartbeat for cycle `cycle`.
+    /// Publishes a heartbeat for cycle `cycle` now (`msgs::NO_STAMP` before the
+    /// first cycle: the service is ready).
     pub fn beat(&mut self, cycle: u64, late: u64) {
         self.beat.cycle = cycle;
         self.beat.late = late;
+        self.send_beat(clock::now_ns());
+    }
+
+    fn send_beat(&mut self, now: u64) {
+        self.beat.lateness_p99_us = self.lateness.p99();
+        self.beat.lateness_max_us = self.lateness.max();
+        if self.force_n > 0 {
+            self.beat.force_error_rms = (self.force_sq / self.force_n as f64).sqrt() as f32;
+            self.force_sq = 0.0;
+            self.force_n = 0;
+        }
         let _ = self.heartbeat.send(&self.beat);
+        self.last_beat_ns = now;
+    }
+
+    /// Says the service is alive if it has not for a heartbeat period: every wait
+    /// of a service's loop ends with this, so a hung loop falls silent.
+    pub fn alive(&mut self) {
+        let now = clock::now_ns();
+        if now.saturating_sub(self.last_beat_ns) >= HEARTBEAT_PERIOD_NS {
+            self.send_beat(now);
+        }
+    }
+
+    /// Waits on `inputs` up to `timeout`, then says it is alive.
+    pub fn wait(&mut self, inputs: &Inputs, timeout: std::time::Duration) -> Result<(), Fatal> {
+        let r = inputs
+            .wait(timeout)
+            .map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())));
+        self.alive();
+        r
+    }
+
+    /// Marks cycle `k` handled (its output sent): records its lateness in realtime,
+    /// and `late`, the service's own count of abnormal cycles, for the heartbeat.
+    pub fn done(&mut self, k: u64, late: u64) {
+        if let Some(t) = self.ticks.as_ref() {
+            while let Ok(Some(tick)) = t.receive() {
+                self.clock.calibrate(tick.stamp, tick.release_ns);
+            }
+        }
+        let now = clock::now_ns();
+        if let Some(us) = self.clock.lateness_us(k, now) {
+            self.lateness.record(us);
+        }
+        self.beat.cycle = k;
+        self.beat.late = late;
+        if now.saturating_sub(self.last_beat_ns) >= HEARTBEAT_PERIOD_NS {
+            self.send_beat(now);
+        }
+    }
+
+    /// A controller's force error of one cycle (f_c − f) [N], for the heartbeat's RMS.
+    pub fn force_error(&mut self, e: f64) {
+        if e.is_finite() {
+            self.force_sq += e * e;
+            self.force_n += 1;
+        }
     }
 
     /// A publisher on a topic of this deployment.
@@ -199,6 +293,14 @@ impl Service {
     /// A subscriber on a topic of this deployment.
     pub fn subscriber<T: ports::Payload>(&self, topic: &str) -> Result<Sub<T>, Fatal> {
         Sub::new(&self.node, topic).map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())))
+    }
+}
+
+impl Drop for Service {
+    /// A last heartbeat with the last cycle handled: the supervisor then knows a
+    /// service that exits has done its work (it sends one only now and then).
+    fn drop(&mut self) {
+        self.send_beat(clock::now_ns());
     }
 }
 

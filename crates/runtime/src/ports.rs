@@ -23,6 +23,20 @@ pub const MAX_PORTS: usize = 16;
 /// Most nodes per service.
 pub const MAX_NODES: usize = 64;
 
+/// Ports of the deployment-wide topics every process touches: the master's clock
+/// (every process reads it for its lateness) and the heartbeats (every process
+/// sends them), enough for 8 winches' processes, hot-swaps and restarts.
+pub const MAX_SHARED_PORTS: usize = 64;
+
+/// Most (publishers, subscribers) and the subscriber buffer of a topic.
+fn limits(topic: &str) -> (usize, usize, usize) {
+    match topic {
+        crate::msgs_topic::TICK => (MAX_PORTS, MAX_SHARED_PORTS, 64),
+        crate::msgs_topic::HEARTBEAT => (MAX_SHARED_PORTS, MAX_PORTS, BUFFER),
+        _ => (MAX_PORTS, MAX_PORTS, BUFFER),
+    }
+}
+
 fn service_name(topic: &str) -> Result<ServiceName, String> {
     ServiceName::new(topic).map_err(|e| format!("bad service name `{topic}`: {e:?}"))
 }
@@ -48,10 +62,11 @@ fn event_service(
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
     let name = service_name(topic)?;
     retry(&format!("cannot open event service `{topic}`"), || {
+        let (publishers, subscribers, _) = limits(topic);
         node.service_builder(&name)
             .event()
-            .max_notifiers(MAX_PORTS)
-            .max_listeners(MAX_PORTS)
+            .max_notifiers(publishers)
+            .max_listeners(subscribers)
             .max_nodes(MAX_NODES)
             .open_or_create()
     })
@@ -66,12 +81,13 @@ fn pubsub_service<T: Payload>(
 > {
     let name = service_name(topic)?;
     retry(&format!("cannot open topic `{topic}`"), || {
+        let (publishers, subscribers, buffer) = limits(topic);
         node.service_builder(&name)
             .publish_subscribe::<T>()
-            .subscriber_max_buffer_size(BUFFER)
+            .subscriber_max_buffer_size(buffer)
             .history_size(0)
-            .max_publishers(MAX_PORTS)
-            .max_subscribers(MAX_PORTS)
+            .max_publishers(publishers)
+            .max_subscribers(subscribers)
             .max_nodes(MAX_NODES)
             .enable_safe_overflow(true)
             .open_or_create()

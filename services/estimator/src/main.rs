@@ -5,60 +5,145 @@
 //! Consumption rule: cycle k's estimate uses sensor k and force command k (lockstep:
 //! waits for both); in realtime a missing force command k is replaced by the newest
 //! one before it. In a replay (`--replay`) the plan of cycle k names the two stamps.
+//!
+//! Hot swap (`--generation G+1 --takeover`): the new process asks generation G for
+//! its state; G writes it after its next cycle k (a snapshot file) and says so; the
+//! new one restores it and computes cycle k+1 on, from the inputs it has buffered
+//! meanwhile, so its estimates equal G's to the bit. G keeps publishing until the
+//! controller uses the new generation, then exits. With no answer within
+//! [`HANDOVER_WAIT`], the new one starts cold from the samples it has.
 
-use msgs::{topic, EstimateMsg, ForceCmd, Plan, Sensor, ServiceKind};
+use msgs::{topic, EstimateMsg, ForceCmd, Plan, Sensor, ServiceKind, ServoCmd, SwapMsg};
 use runtime::{Fatal, Inbox, Inputs, Mode, Service};
-use std::time::Duration;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// How long a new generation waits for the old one's state.
+const HANDOVER_WAIT: Duration = Duration::from_secs(2);
 
 fn main() -> std::process::ExitCode {
     runtime::main_of(run)
 }
 
+/// Where generation `g` of winch `i` leaves its state of cycle `k`.
+fn snapshot_path(i: usize, g: u64, k: u64) -> PathBuf {
+    let dir = std::env::var(runtime::ENV_RUN_DIR)
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| std::env::temp_dir());
+    let ns = std::env::var(runtime::ENV_PREFIX).unwrap_or_default();
+    dir.join(format!("{ns}estimator-{i}-gen{g}-cycle{k}.state"))
+}
+
 fn run() -> Result<(), Fatal> {
     let mut svc = Service::start(ServiceKind::Estimator)?;
     let name = "estimator";
+    let err = |e: String| Fatal(format!("{name}: {e}"));
     let i = svc.winch();
     let generation = svc.args.generation;
     let mode = svc.deployment.deployment.mode;
     let last_cycle = svc.deployment.total_cycles().saturating_sub(1);
     let mut estimator = control::Estimator::new(svc.deployment.scenario().estimator)
-        .map_err(|e| Fatal(format!("{name}: {e}")))?;
+        .map_err(|e| err(e.to_string()))?;
     let sensors = svc.subscriber::<Sensor>(&topic::winch(i, topic::SENSOR))?;
     let forces = svc.subscriber::<ForceCmd>(&topic::winch(i, topic::FORCE_CMD))?;
     let plans = svc.subscriber::<Plan>(&topic::winch(i, topic::PLAN_ESTIMATOR))?;
+    let swap_rx = svc.subscriber::<SwapMsg>(&topic::winch(i, topic::ESTIMATOR_SWAP))?;
+    let swap_tx = svc.publisher::<SwapMsg>(&topic::winch(i, topic::ESTIMATOR_SWAP))?;
+    let cmds = svc.subscriber::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
     let replay = svc.args.replay;
     let out = svc.publisher::<EstimateMsg>(&topic::winch(i, topic::ESTIMATE))?;
-    let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
+    let inputs = Inputs::new().map_err(|e| err(e.to_string()))?;
     let ws = inputs.waitset();
-    let _g = [sensors.listener(), forces.listener(), plans.listener()]
-        .into_iter()
-        .map(|l| ws.attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Fatal(format!("{name}: cannot wait on inputs: {e:?}")))?;
-    let mut s_box = Inbox::new(64);
-    let mut f_box = Inbox::new(64);
+    let _g = [
+        sensors.listener(),
+        forces.listener(),
+        plans.listener(),
+        swap_rx.listener(),
+    ]
+    .into_iter()
+    .map(|l| ws.attach_notification(l))
+    .collect::<Result<Vec<_>, _>>()
+    .map_err(|e| err(format!("cannot wait on inputs: {e:?}")))?;
+    let mut s_box = Inbox::new(256);
+    let mut f_box = Inbox::new(256);
     let mut p_box = Inbox::new(64);
     let mut next: u64 = 0;
     let mut done = false;
+    // hot swap: a successor asking for the state, or this one waiting for it
+    let mut handover = Handover::None;
+    let mut waiting_since = (svc.args.takeover && generation > 1).then(Instant::now);
+    let mut asked_at: Option<Instant> = None;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && !done {
-        inputs
-            .wait(Duration::from_millis(100))
-            .map_err(|e| Fatal(format!("{name}: {e}")))?;
-        while let Some(s) = sensors
-            .receive()
-            .map_err(|e| Fatal(format!("{name}: {e}")))?
-        {
+        svc.wait(&inputs, Duration::from_millis(100))?;
+        while let Some(s) = sensors.receive().map_err(err)? {
             s_box.push(s);
         }
-        while let Some(f) = forces
-            .receive()
-            .map_err(|e| Fatal(format!("{name}: {e}")))?
-        {
+        while let Some(f) = forces.receive().map_err(err)? {
             f_box.push(f);
         }
-        while let Some(p) = plans.receive().map_err(|e| Fatal(format!("{name}: {e}")))? {
+        while let Some(p) = plans.receive().map_err(err)? {
             p_box.push(p);
+        }
+        while let Some(m) = swap_rx.receive().map_err(err)? {
+            match m.kind {
+                SwapMsg::REQUEST
+                    if m.from_generation == generation && handover == Handover::None =>
+                {
+                    handover = Handover::Asked(m.to_generation);
+                }
+                SwapMsg::STATE_READY
+                    if m.to_generation == generation && waiting_since.is_some() =>
+                {
+                    let path = snapshot_path(i, m.from_generation, m.stamp);
+                    estimator = record::snapshot::read(&path).map_err(|e| err(e.to_string()))?;
+                    let _ = std::fs::remove_file(&path);
+                    next = m.stamp + 1;
+                    waiting_since = None;
+                    tracing::info!(
+                        "winch {i}: generation {generation} took the state of generation {} after cycle {}",
+                        m.from_generation,
+                        m.stamp
+                    );
+                }
+                _ => {}
+            }
+        }
+        if let Some(since) = waiting_since {
+            // ask (again: the old one may not see a request sent before it listened)
+            if asked_at.is_none_or(|t| t.elapsed() > Duration::from_millis(100)) {
+                swap_tx
+                    .send(&SwapMsg {
+                        stamp: 0,
+                        from_generation: generation - 1,
+                        to_generation: generation,
+                        kind: SwapMsg::REQUEST,
+                        _pad: [0; 7],
+                    })
+                    .map_err(err)?;
+                asked_at = Some(Instant::now());
+            }
+            if since.elapsed() < HANDOVER_WAIT {
+                continue;
+            }
+            // no state: start cold from the oldest sample at hand
+            tracing::warn!(
+                "winch {i}: generation {} did not hand over its state; starting cold",
+                generation - 1
+            );
+            waiting_since = None;
+            next = s_box.first_from(0).map_or(0, |s| s.stamp);
+        }
+        // the controller uses the successor: this generation's work is done
+        let mut switched = false;
+        while let Some(c) = cmds.receive().map_err(err)? {
+            if let Handover::Written(to) = handover {
+                switched |= c.estimate_generation >= to;
+            }
+        }
+        if switched {
+            tracing::info!("winch {i}: generation {generation} handed over; exiting");
+            return Ok(());
         }
         if replay {
             // the recorded estimate of cycle k names what it consumed
@@ -68,8 +153,13 @@ fn run() -> Result<(), Fatal> {
                     break;
                 };
                 let e = estimator.step(&s.sample(), f.f_c_at_sample);
-                out.send(&EstimateMsg::new(p.stamp, s.stamp, f.stamp, generation, &e))
-                    .map_err(|e| Fatal(format!("{name}: {e}")))?;
+                let g = if p.generation > 0 {
+                    p.generation
+                } else {
+                    generation
+                };
+                out.send(&EstimateMsg::new(p.stamp, s.stamp, f.stamp, g, &e))
+                    .map_err(err)?;
                 next = p.stamp + 1;
                 done = p.stamp >= last_cycle;
             }
@@ -88,15 +178,43 @@ fn run() -> Result<(), Fatal> {
             };
             let e = estimator.step(&s.sample(), f.f_c_at_sample);
             out.send(&EstimateMsg::new(k, s.stamp, f.stamp, generation, &e))
-                .map_err(|e| Fatal(format!("{name}: {e}")))?;
+                .map_err(err)?;
             next = k + 1;
             done = k >= last_cycle;
-            if k % 50 == 0 {
-                svc.beat(k, 0);
-            }
+            svc.done(k, 0);
             s_box.drop_before(next);
             f_box.drop_before(next.saturating_sub(8));
+            if let Handover::Asked(to) = handover {
+                // hand the state of this cycle to the successor, and keep estimating
+                // until the controller has switched
+                let path = snapshot_path(i, generation, k);
+                record::snapshot::write(&path, &estimator).map_err(|e| err(e.to_string()))?;
+                swap_tx
+                    .send(&SwapMsg {
+                        stamp: k,
+                        from_generation: generation,
+                        to_generation: to,
+                        kind: SwapMsg::STATE_READY,
+                        _pad: [0; 7],
+                    })
+                    .map_err(err)?;
+                tracing::info!(
+                    "winch {i}: generation {generation} wrote its state of cycle {k} for generation {to}"
+                );
+                handover = Handover::Written(to);
+            }
         }
     }
     Ok(())
+}
+
+/// Where this generation is in a hot swap.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Handover {
+    /// No successor.
+    None,
+    /// A successor of this generation asked for the state.
+    Asked(u64),
+    /// The state is written; waiting for the controller to switch.
+    Written(u64),
 }

@@ -1,14 +1,27 @@
-//! fake-hardware: the simulated world (the paper's rig and its drives) in place of
-//! the DAQ and the servo bus. The clock master: in lockstep, cycle k+1 starts only
-//! when the drive command of cycle k has arrived (or the deadline passed, a miss);
-//! in realtime, cycles follow the wall clock and a late command is a miss.
+//! fake-hardware: the simulated world (the paper's rig or the lab's moored platform,
+//! and the drives) in place of the DAQ and the servo bus. The clock master: in
+//! lockstep, cycle k+1 starts only when every winch's drive command of cycle k has
+//! arrived (or the deadline passed, a miss); in realtime, cycles follow the machine's
+//! monotonic clock and a late command is a miss.
+//!
+//! A winch whose drive is on a CANopen bus (`servo_driver.bus = "memory:NAME"`) has
+//! an emulated CiA 402 drive there instead of the typed drive messages ([`drives`]):
+//! its command of cycle k is the setpoint the drive latched at the bus's SYNC of
+//! cycle k (awaited like a direct drive command). Before cycle 0 the drives power on
+//! and the servo drivers bring them up.
 
+mod drives;
+
+use drives::{command_of, Drives};
 use msgs::{topic, Daq, DriveCmd, DriveState, LogAck, ServiceKind, Tick, TruthMsg};
+use runtime::clock::now_ns;
 use runtime::{Fatal, Inputs, Mode, Service};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// How far (cycles) the logger may fall behind in lockstep before the master waits.
 const LOG_WINDOW: u64 = 64;
+/// How long the drives may take to be brought up before cycle 0 [ns].
+const POWER_ON_NS: u64 = 30_000_000_000;
 
 fn main() -> std::process::ExitCode {
     runtime::main_of(run)
@@ -18,143 +31,214 @@ fn run() -> Result<(), Fatal> {
     let mut svc = Service::start(ServiceKind::FakeHardware)?;
     let name = "fake-hardware";
     let dep = svc.deployment.clone();
-    let scen = dep.scenario();
-    let mut plant = sim::Plant::new(&scen).map_err(|e| Fatal(format!("{name}: {e}")))?;
+    let mut world = dep.world().map_err(|e| Fatal(format!("{name}: {e}")))?;
+    let n = world.winches();
+    let err = |e: String| Fatal(format!("{name}: {e}"));
     let tick = svc.publisher::<Tick>(topic::TICK)?;
-    let daq = svc.publisher::<Daq>(&topic::winch(0, topic::DAQ))?;
-    let truth = svc.publisher::<TruthMsg>(&topic::winch(0, topic::TRUTH))?;
-    let bus_rx = svc.publisher::<DriveState>(&topic::winch(0, topic::BUS_RX))?;
-    let bus_tx = svc.subscriber::<DriveCmd>(&topic::winch(0, topic::BUS_TX))?;
+    // the motion-capture system of a floating model
+    let mocap = match world.motion() {
+        Some(_) => Some(svc.publisher::<msgs::MotionMsg>(topic::MOCAP)?),
+        None => None,
+    };
+    let mut daq = Vec::new();
+    let mut truth = Vec::new();
+    let mut bus_rx = Vec::new();
+    let mut bus_tx = Vec::new();
+    for i in 0..n {
+        daq.push(svc.publisher::<Daq>(&topic::winch(i, topic::DAQ))?);
+        truth.push(svc.publisher::<TruthMsg>(&topic::winch(i, topic::TRUTH))?);
+        bus_rx.push(svc.publisher::<DriveState>(&topic::winch(i, topic::BUS_RX))?);
+        bus_tx.push(svc.subscriber::<DriveCmd>(&topic::winch(i, topic::BUS_TX))?);
+    }
     let acks = svc.subscriber::<LogAck>(topic::LOG_ACK)?;
-    let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
+    let mut drives = Drives::open(&svc, &dep, n)?;
+    let wakers = drives.wakers();
+    let inputs = Inputs::new().map_err(|e| err(e.to_string()))?;
     let ws = inputs.waitset();
-    let _g1 = ws
-        .attach_notification(bus_tx.listener())
-        .map_err(|e| Fatal(format!("{name}: cannot wait on bus: {e:?}")))?;
-    let _g2 = ws
-        .attach_notification(acks.listener())
-        .map_err(|e| Fatal(format!("{name}: cannot wait on log acks: {e:?}")))?;
+    let _guards = bus_tx
+        .iter()
+        .map(|b| b.listener())
+        .chain([acks.listener()])
+        .chain(wakers.iter().map(|w| w.listener()))
+        .map(|l| ws.attach_notification(l))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| err(format!("cannot wait on the bus: {e:?}")))?;
     let wait_for_log = svc.args.log.is_some();
     let mode = dep.deployment.mode;
-    let td = dep.td();
-    let lockstep_timeout = Duration::from_millis(dep.deployment.lockstep_timeout_ms);
-    let total = plant.total_cycles();
-    let started = Instant::now();
+    let td_ns = dep.td() * 1e9;
+    let lockstep_timeout_ns = dep.deployment.lockstep_timeout_ms * 1_000_000;
+    let total = world.total_cycles();
+    let epoch = now_ns();
+    let due = |k: u64| epoch + (k as f64 * td_ns) as u64;
     let mut logged: Option<u64> = None;
     let mut misses = 0u64;
+    let mut commands: Vec<Option<f64>> = vec![None; n];
     svc.beat(msgs::NO_STAMP, 0);
-
-    while !plant.finished() && !svc.stopping() {
-        let k = plant.cycle();
-        let lateness_us = match mode {
-            Mode::Lockstep => 0.0,
-            Mode::Realtime => {
-                let due = started + Duration::from_secs_f64(k as f64 * td);
-                Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6
+    if drives.any() {
+        // power-on: the servo drivers bring their drives up before cycle 0
+        let shaft = |i: usize| world.winch_state(i).theta_s;
+        drives.boot(shaft)?;
+        let until = now_ns() + POWER_ON_NS;
+        let quiet_ns = (2.0 * td_ns).max(10e6) as u64;
+        let mut last_heard = now_ns();
+        while !svc.stopping() {
+            if drives.power_on_service(shaft)? {
+                last_heard = now_ns();
             }
+            let now = now_ns();
+            // every drive enabled, and its master has seen it (it fell quiet)
+            if drives.all_enabled() && now.saturating_sub(last_heard) >= quiet_ns {
+                break;
+            }
+            if now >= until {
+                return Err(err(format!(
+                    "drives not operation enabled within {} s of power-on: {}",
+                    POWER_ON_NS / 1_000_000_000,
+                    drives.not_enabled()
+                )));
+            }
+            svc.wait(&inputs, Duration::from_millis(1))?;
+        }
+    }
+
+    while !world.finished() && !svc.stopping() {
+        let k = world.cycle();
+        let (release_ns, lateness_us) = match mode {
+            Mode::Lockstep => (0, 0.0),
+            Mode::Realtime => (due(k), now_ns().saturating_sub(due(k)) as f64 * 1e-3),
         };
-        let t = plant.time();
-        let s = plant.sample();
-        let w = plant.winch_state();
-        let send = |r: Result<(), String>| r.map_err(|e| Fatal(format!("{name}: {e}")));
-        send(bus_rx.send(&DriveState {
-            stamp: k,
-            theta_actual: w.theta_s,
-            theta_target: plant.servo_input(),
-        }))?;
-        send(daq.send(&Daq {
-            stamp: k,
-            theta_w: s.theta_w,
-            theta_s: s.theta_s,
-            f: s.f,
-            valid: s.valid as u8,
-            _pad: [0; 7],
-        }))?;
-        send(tick.send(&Tick {
+        let t = world.time();
+        drives.start_cycle(k, |i| world.winch_state(i).theta_s)?;
+        for i in 0..n {
+            let s = world.sample(i);
+            if !drives.is_can(i) {
+                bus_rx[i]
+                    .send(&DriveState {
+                        stamp: k,
+                        theta_actual: world.winch_state(i).theta_s,
+                        theta_target: world.servo_input(i),
+                    })
+                    .map_err(err)?;
+            }
+            daq[i]
+                .send(&Daq {
+                    stamp: k,
+                    theta_w: s.theta_w,
+                    theta_s: s.theta_s,
+                    f: s.f,
+                    valid: s.valid as u8,
+                    _pad: [0; 7],
+                })
+                .map_err(err)?;
+        }
+        if let (Some(p), Some(m)) = (&mocap, world.motion()) {
+            p.send(&msgs::MotionMsg {
+                stamp: k,
+                pose: [m.pose.x, m.pose.y, m.pose.psi],
+                vel: m.vel,
+                valid: 1,
+                _pad: [0; 7],
+            })
+            .map_err(err)?;
+        }
+        tick.send(&Tick {
             stamp: k,
             t,
+            release_ns,
             last: (k + 1 == total) as u8,
             _pad: [0; 7],
-        }))?;
-        // the drive command of this cycle
+        })
+        .map_err(err)?;
+        // every winch's drive command of this cycle
         let deadline = match mode {
-            Mode::Lockstep => Instant::now() + lockstep_timeout,
-            Mode::Realtime => started + Duration::from_secs_f64((k as f64 + 0.999) * td),
+            Mode::Lockstep => now_ns() + lockstep_timeout_ns,
+            Mode::Realtime => due(k) + (0.999 * td_ns) as u64,
         };
-        let mut command = None;
-        while command.is_none() && !svc.stopping() {
-            while let Some(c) = bus_tx
-                .receive()
-                .map_err(|e| Fatal(format!("{name}: {e}")))?
-            {
-                if c.stamp == k {
-                    command = Some(c.theta_target);
+        commands.iter_mut().for_each(|c| *c = None);
+        while !svc.stopping() {
+            for (i, b) in bus_tx.iter().enumerate() {
+                while let Some(c) = b.receive().map_err(err)? {
+                    if c.stamp == k && !drives.is_can(i) {
+                        commands[i] = Some(c.theta_target);
+                    }
                 }
             }
-            if command.is_some() {
+            // a CANopen drive's command: the setpoint it latched at this cycle's SYNC
+            drives.service(k)?;
+            for (i, c) in commands.iter_mut().enumerate() {
+                if let Some(sp) = drives.latched(i) {
+                    *c = Some(command_of(sp, world.servo_input(i)));
+                }
+            }
+            let now = now_ns();
+            if commands.iter().all(Option::is_some) || now >= deadline {
                 break;
             }
-            let now = Instant::now();
-            if now >= deadline {
-                break;
-            }
-            inputs
-                .wait((deadline - now).min(Duration::from_millis(50)))
-                .map_err(|e| Fatal(format!("{name}: {e}")))?;
+            let left = Duration::from_nanos(deadline - now).min(Duration::from_millis(50));
+            svc.wait(&inputs, left)?;
         }
-        let missed = command.is_none();
-        if missed {
+        let mut missed_any = false;
+        for i in 0..n {
+            let state = world.winch_state(i);
+            // a missing command holds the last one, as a drive does
+            let missed = commands[i].is_none();
+            missed_any |= missed;
+            let last = if drives.is_can(i) {
+                // the drive keeps the target it has (the last command, due now)
+                world.servo_input(i)
+            } else {
+                world.applied(i)
+            };
+            world.command(i, commands[i].unwrap_or(last));
+            truth[i]
+                .send(&TruthMsg {
+                    stamp: k,
+                    f: state.f,
+                    theta_w: state.theta_w,
+                    theta_s: state.theta_s,
+                    theta_c_applied: world.applied(i),
+                    release_lateness_us: lateness_us,
+                    missed: missed as u8,
+                    _pad: [0; 7],
+                })
+                .map_err(err)?;
+        }
+        if missed_any {
             misses += 1;
         }
-        // a missing command holds the last one, as a drive does
-        plant.command(command.unwrap_or(plant.applied()));
-        send(truth.send(&TruthMsg {
-            stamp: k,
-            f: w.f,
-            theta_w: w.theta_w,
-            theta_s: w.theta_s,
-            theta_c_applied: plant.applied(),
-            release_lateness_us: lateness_us,
-            missed: missed as u8,
-            _pad: [0; 7],
-        }))?;
         if wait_for_log && mode == Mode::Lockstep {
-            let wait_until = Instant::now() + lockstep_timeout;
+            let wait_until = now_ns() + lockstep_timeout_ns;
             loop {
-                while let Some(a) = acks.receive().map_err(|e| Fatal(format!("{name}: {e}")))? {
+                while let Some(a) = acks.receive().map_err(err)? {
                     logged = Some(logged.map_or(a.stamp, |l| l.max(a.stamp)));
                 }
                 let behind = logged.map_or(k + 1, |l| k.saturating_sub(l));
-                if behind < LOG_WINDOW || Instant::now() >= wait_until || svc.stopping() {
+                if behind < LOG_WINDOW || now_ns() >= wait_until || svc.stopping() {
                     break;
                 }
-                inputs
-                    .wait(Duration::from_millis(20))
-                    .map_err(|e| Fatal(format!("{name}: {e}")))?;
+                svc.wait(&inputs, Duration::from_millis(20))?;
             }
         }
-        plant.advance();
-        if k % 50 == 0 {
-            svc.beat(k, misses);
-        }
+        world.advance();
+        svc.done(k, misses);
         if mode == Mode::Realtime {
-            let next = started + Duration::from_secs_f64((k + 1) as f64 * td);
-            let now = Instant::now();
+            let now = now_ns();
+            let next = due(k + 1);
             if next > now {
-                std::thread::sleep(next - now);
+                std::thread::sleep(Duration::from_nanos(next - now));
             }
         }
     }
-    svc.beat(plant.cycle(), misses);
+    svc.beat(world.cycle(), misses);
     // let the logger write the last cycles before the deployment ends
     if wait_for_log {
-        let until = Instant::now() + Duration::from_secs(5);
-        let last = plant.cycle().saturating_sub(1);
-        while logged.is_none_or(|l| l < last) && Instant::now() < until && !svc.stopping() {
-            while let Some(a) = acks.receive().map_err(|e| Fatal(format!("{name}: {e}")))? {
+        let until = now_ns() + 5_000_000_000;
+        let last = world.cycle().saturating_sub(1);
+        while logged.is_none_or(|l| l < last) && now_ns() < until && !svc.stopping() {
+            while let Some(a) = acks.receive().map_err(err)? {
                 logged = Some(logged.map_or(a.stamp, |l| l.max(a.stamp)));
             }
-            let _ = inputs.wait(Duration::from_millis(20));
+            svc.wait(&inputs, Duration::from_millis(20))?;
         }
     }
     if misses > 0 {

@@ -79,22 +79,22 @@ fn run() -> Result<(), Fatal> {
         .map_err(|e| Fatal(format!("{name}: cannot wait on topics: {e:?}")))?;
 
     let mut pending: BTreeMap<(u64, u8, u8), LogEntry> = BTreeMap::new();
+    let mut truth_seen: Vec<Option<u64>> = vec![None; n];
     let mut complete: Option<u64> = None;
     let mut written: Option<u64> = None;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && written.is_none_or(|w| w < last_cycle) {
-        inputs
-            .wait(Duration::from_millis(100))
-            .map_err(|e| Fatal(format!("{name}: {e}")))?;
+        svc.wait(&inputs, Duration::from_millis(100))?;
         let err = |e: String| Fatal(format!("{name}: {e}"));
-        // truth first: every other message of a cycle with truth was sent before it
-        let mut newest_truth = None;
+        // truth first: every other message of a cycle with truth was sent before it;
+        // a cycle is complete when every winch's truth of it is here
         for (i, s) in truths.iter().enumerate() {
             while let Some(m) = s.receive().map_err(err)? {
-                newest_truth = newest_truth.max(Some(m.stamp));
+                truth_seen[i] = truth_seen[i].max(Some(m.stamp));
                 insert(&mut pending, LogEntry::Truth(i as u8, m));
             }
         }
+        let newest_truth = truth_seen.iter().copied().min().flatten();
         while let Some(m) = ticks.receive().map_err(err)? {
             insert(&mut pending, LogEntry::Tick(m));
         }
@@ -132,7 +132,7 @@ fn run() -> Result<(), Fatal> {
         log.flush().map_err(|e| Fatal(format!("{name}: {e}")))?;
         written = Some(upto);
         ack.send(&LogAck { stamp: upto }).map_err(err)?;
-        svc.beat(upto, 0);
+        svc.done(upto, 0);
     }
     // whatever is left (a partial last cycle after a stop)
     for entry in pending.values() {
@@ -144,28 +144,20 @@ fn run() -> Result<(), Fatal> {
 }
 
 fn insert(pending: &mut BTreeMap<(u64, u8, u8), LogEntry>, e: LogEntry) {
+    // during a hot swap two estimator generations publish the same cycle: the log
+    // keeps the newer one's, the one the controller uses
+    if let (LogEntry::Estimate(_, new), Some(LogEntry::Estimate(_, old))) =
+        (&e, pending.get(&e.order_key()))
+    {
+        if old.generation > new.generation {
+            return;
+        }
+    }
     pending.insert(e.order_key(), e);
 }
 
-/// `run.wlog` if it does not exist yet, else `run.1.wlog`, `run.2.wlog`…, with the
-/// segment number.
+/// The first segment file of the run that does not exist yet, with its number.
 fn next_segment(path: &std::path::Path) -> (std::path::PathBuf, u32) {
-    if !path.exists() {
-        return (path.to_path_buf(), 0);
-    }
-    let stem = path
-        .file_stem()
-        .map_or("run".into(), |s| s.to_string_lossy().to_string());
-    let ext = path.extension().map(|e| e.to_string_lossy().to_string());
-    for seg in 1.. {
-        let file = match &ext {
-            Some(e) => format!("{stem}.{seg}.{e}"),
-            None => format!("{stem}.{seg}"),
-        };
-        let p = path.with_file_name(file);
-        if !p.exists() {
-            return (p, seg);
-        }
-    }
-    unreachable!("segments are unbounded")
+    let seg = record::runlog::segment_paths(path).len() as u32;
+    (record::runlog::segment_path(path, seg), seg)
 }

@@ -1,9 +1,17 @@
 //! outer-loop: publishes each winch's target force for every cycle of the master's
-//! clock. For the paper's rig it is the target trajectory of Table 2 (the numerical
-//! substructure of a moored platform is the lab deployment's).
+//! clock. For the paper's rig it is the target trajectory of Table 2. For the moored
+//! platform it is the numerical substructure: the mooring model turns the body's
+//! measured motion into the reference load w_ref, and the force allocation turns
+//! that into cable tensions within [f_min, f_max], smoothed and rate limited; an
+//! infeasible w_ref is reported with what was applied instead.
+//!
+//! Consumption rule (platform): cycle k's tensions use the motion of cycle k
+//! (lockstep: waits for it); in realtime a motion older than the cycle before is
+//! stale and the tensions are held. `f_c_at_sample` of cycle k is the target of
+//! cycle k − 1, the one in force when cycle k's sample was taken.
 
-use msgs::{topic, ForceCmd, ServiceKind, Tick};
-use runtime::{Fatal, Inputs, Service};
+use msgs::{topic, ForceCmd, MotionMsg, ServiceKind, Tick};
+use runtime::{Fatal, Inbox, Inputs, Mode, Service};
 use std::time::Duration;
 
 fn main() -> std::process::ExitCode {
@@ -13,39 +21,142 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Fatal> {
     let mut svc = Service::start(ServiceKind::OuterLoop)?;
     let name = "outer-loop";
-    let scen = svc.deployment.scenario();
-    let td = svc.deployment.td();
-    let n = svc.deployment.winches();
+    let err = |e: String| Fatal(format!("{name}: {e}"));
+    let dep = svc.deployment.clone();
+    let scen = dep.scenario();
+    let td = dep.td();
+    let n = dep.winches();
+    let mode = dep.deployment.mode;
     let ticks = svc.subscriber::<Tick>(topic::TICK)?;
     let out: Vec<_> = (0..n)
         .map(|i| svc.publisher::<ForceCmd>(&topic::winch(i, topic::FORCE_CMD)))
         .collect::<Result<_, _>>()?;
-    let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
-    let _g = inputs
-        .waitset()
-        .attach_notification(ticks.listener())
-        .map_err(|e| Fatal(format!("{name}: cannot wait on the clock: {e:?}")))?;
-    svc.beat(msgs::NO_STAMP, 0);
+    let (mut platform, motion) = match dep.has_platform() {
+        true => (
+            Some(dep.outer_loop().map_err(|e| err(e.to_string()))?),
+            Some(svc.subscriber::<MotionMsg>(topic::MOTION)?),
+        ),
+        false => (None, None),
+    };
+    // a restarted outer loop continues from the tensions the winches hold now
+    let sensors: Vec<_> = match dep.has_platform() {
+        true => (0..n)
+            .map(|i| svc.subscriber::<msgs::Sensor>(&topic::winch(i, topic::SENSOR)))
+            .collect::<Result<_, _>>()?,
+        false => Vec::new(),
+    };
+    let mut held: Vec<Option<f64>> = vec![None; sensors.len()];
+    let inputs = Inputs::new().map_err(|e| err(e.to_string()))?;
+    let _g = std::iter::once(ticks.listener())
+        .chain(motion.as_ref().map(|m| m.listener()))
+        .map(|l| inputs.waitset().attach_notification(l))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| err(format!("cannot wait on the clock: {e:?}")))?;
+    let mut t_box: Inbox<Tick> = Inbox::new(64);
+    let mut m_box: Inbox<MotionMsg> = Inbox::new(64);
+    let mut last_m: Option<MotionMsg> = None;
+    let mut prev: Vec<f64> = match &platform {
+        Some(ol) => ol.output().f_c().to_vec(),
+        None => Vec::new(),
+    };
+    let mut infeasible_since: Option<u64> = None;
+    let mut next = 0u64;
     let mut last = false;
+    svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && !last {
-        inputs
-            .wait(Duration::from_millis(100))
-            .map_err(|e| Fatal(format!("{name}: {e}")))?;
-        while let Some(t) = ticks.receive().map_err(|e| Fatal(format!("{name}: {e}")))? {
-            for o in &out {
-                // the command of cycle k takes effect at its end; the sample of cycle
-                // k shows the target at its start
-                o.send(&ForceCmd {
-                    stamp: t.stamp,
-                    f_c: scen.force.value(t.t + td),
-                    f_c_at_sample: scen.force.value(t.t),
-                })
-                .map_err(|e| Fatal(format!("{name}: {e}")))?;
+        svc.wait(&inputs, Duration::from_millis(100))?;
+        while let Some(t) = ticks.receive().map_err(err)? {
+            t_box.push(t);
+        }
+        if let Some(m) = &motion {
+            while let Some(x) = m.receive().map_err(err)? {
+                m_box.push(x);
+            }
+        }
+        for (h, sub) in held.iter_mut().zip(&sensors) {
+            while let Some(x) = sub.receive().map_err(err)? {
+                if x.valid == 1 {
+                    *h = Some(x.f);
+                }
+            }
+        }
+        while let Some(t) = t_box.first_from(next) {
+            let k = t.stamp;
+            if next == 0 && k > 0 {
+                if let (Some(ol), Some(f)) = (
+                    platform.as_mut(),
+                    held.iter().copied().collect::<Option<Vec<f64>>>(),
+                ) {
+                    ol.start_from(&f).map_err(|e| err(e.to_string()))?;
+                    prev = ol.output().f_c().to_vec();
+                    tracing::info!(
+                        "joined at cycle {k}: continuing from the measured tensions {f:.3?} N"
+                    );
+                }
+            }
+            match platform.as_mut() {
+                None => {
+                    for o in &out {
+                        // the command of cycle k takes effect at its end; the sample
+                        // of cycle k shows the target at its start
+                        o.send(&ForceCmd {
+                            stamp: k,
+                            f_c: scen.force.value(t.t + td),
+                            f_c_at_sample: scen.force.value(t.t),
+                        })
+                        .map_err(err)?;
+                    }
+                }
+                Some(ol) => {
+                    let m = match (m_box.get(k), mode) {
+                        (Some(m), _) => Some(m),
+                        (None, Mode::Lockstep) => break,
+                        (None, Mode::Realtime) => last_m.filter(|m| m.stamp + 1 >= k),
+                    };
+                    if let Some(m) = m {
+                        last_m = Some(m);
+                    }
+                    let o = ol.step(m.and_then(|m| m.motion()));
+                    match (o.feasible, infeasible_since) {
+                        (false, None) => {
+                            infeasible_since = Some(k);
+                            tracing::warn!(
+                                "cycle {k}: w_ref ({:.3} N, {:.3} N, {:.3} N·m) is out of reach ({}); applied ({:.3} N, {:.3} N, {:.3} N·m)",
+                                o.w_ref[0], o.w_ref[1], o.w_ref[2],
+                                o.reason.map_or("-".to_string(), |r| r.to_string()),
+                                o.applied[0], o.applied[1], o.applied[2],
+                            );
+                        }
+                        (true, Some(since)) => {
+                            infeasible_since = None;
+                            tracing::warn!("cycle {k}: w_ref is within reach again (out of reach since cycle {since})");
+                        }
+                        _ => {}
+                    }
+                    for (i, o_i) in out.iter().enumerate() {
+                        o_i.send(&ForceCmd {
+                            stamp: k,
+                            f_c: o.f_c()[i],
+                            f_c_at_sample: prev[i],
+                        })
+                        .map_err(err)?;
+                    }
+                    prev.copy_from_slice(o.f_c());
+                }
             }
             last |= t.last == 1;
-            if t.stamp % 50 == 0 {
-                svc.beat(t.stamp, 0);
-            }
+            next = k + 1;
+            svc.done(k, platform.as_ref().map_or(0, |ol| ol.infeasible_cycles()));
+            t_box.drop_before(next);
+            m_box.drop_before(next.saturating_sub(2));
+        }
+    }
+    if let Some(ol) = &platform {
+        if ol.infeasible_cycles() > 0 {
+            tracing::warn!(
+                "{} cycles had a w_ref out of the cables' reach",
+                ol.infeasible_cycles()
+            );
         }
     }
     Ok(())

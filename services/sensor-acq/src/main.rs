@@ -2,7 +2,7 @@
 //! sample, flagged invalid when it is not finite, out of range, or not newer than the
 //! last one.
 
-use msgs::{topic, Daq, Sensor, ServiceKind};
+use msgs::{topic, Daq, MotionMsg, Sensor, ServiceKind};
 use runtime::{Fatal, Inputs, Service};
 use std::time::Duration;
 
@@ -41,19 +41,39 @@ fn run() -> Result<(), Fatal> {
     let out: Vec<_> = (0..n)
         .map(|i| svc.publisher::<Sensor>(&topic::winch(i, topic::SENSOR)))
         .collect::<Result<_, _>>()?;
+    // the motion-capture system of a floating model, when the world has one
+    let mocap = match svc.deployment.has_platform() {
+        true => Some((
+            svc.subscriber::<MotionMsg>(topic::MOCAP)?,
+            svc.publisher::<MotionMsg>(topic::MOTION)?,
+        )),
+        false => None,
+    };
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
     let _guards = daq
         .iter()
-        .map(|d| inputs.waitset().attach_notification(d.listener()))
+        .map(|d| d.listener())
+        .chain(mocap.as_ref().map(|(m, _)| m.listener()))
+        .map(|l| inputs.waitset().attach_notification(l))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| Fatal(format!("{name}: cannot wait on the DAQ: {e:?}")))?;
+    let mut last_motion: Option<u64> = None;
     let mut last: Vec<Option<u64>> = vec![None; n];
     svc.beat(msgs::NO_STAMP, 0);
     let mut done = vec![false; n];
-    while !svc.stopping() && !done.iter().all(|d| *d) {
-        inputs
-            .wait(Duration::from_millis(100))
-            .map_err(|e| Fatal(format!("{name}: {e}")))?;
+    // done once every winch's and the motion capture's last sample is through
+    let finished = |done: &[bool], motion: Option<u64>| {
+        done.iter().all(|d| *d) && (mocap.is_none() || motion.is_some_and(|m| m >= last_cycle))
+    };
+    while !svc.stopping() && !finished(&done, last_motion) {
+        svc.wait(&inputs, Duration::from_millis(100))?;
+        if let Some((rx, tx)) = &mocap {
+            while let Some(m) = rx.receive().map_err(|e| Fatal(format!("{name}: {e}")))? {
+                let m = check_motion(&m, last_motion);
+                last_motion = Some(last_motion.map_or(m.stamp, |l| l.max(m.stamp)));
+                tx.send(&m).map_err(|e| Fatal(format!("{name}: {e}")))?;
+            }
+        }
         for i in 0..n {
             while let Some(d) = daq[i]
                 .receive()
@@ -66,13 +86,27 @@ fn run() -> Result<(), Fatal> {
                 last[i] = Some(last[i].map_or(d.stamp, |l| l.max(d.stamp)));
                 out[i].send(&s).map_err(|e| Fatal(format!("{name}: {e}")))?;
                 done[i] = d.stamp >= last_cycle;
-                if i == 0 && d.stamp % 50 == 0 {
-                    svc.beat(d.stamp, 0);
+                if i + 1 == n {
+                    svc.done(d.stamp, 0);
                 }
             }
         }
     }
     Ok(())
+}
+
+/// The motion reading, invalid when not finite, absurd, or not newer than the last.
+fn check_motion(m: &MotionMsg, last_stamp: Option<u64>) -> MotionMsg {
+    let sane = m
+        .pose
+        .iter()
+        .chain(&m.vel)
+        .all(|v| v.is_finite() && v.abs() < MAX_ANGLE);
+    let fresh = last_stamp.is_none_or(|l| m.stamp > l);
+    MotionMsg {
+        valid: (m.valid == 1 && sane && fresh) as u8,
+        ..*m
+    }
 }
 
 #[cfg(test)]
@@ -114,5 +148,22 @@ mod tests {
             0
         );
         assert_eq!(acquire(&Daq { valid: 0, ..good }, None).valid, 0);
+    }
+
+    #[test]
+    fn motion_readings_are_checked() {
+        let good = MotionMsg {
+            stamp: 3,
+            pose: [0.1, -0.2, 0.03],
+            vel: [0.0; 3],
+            valid: 1,
+            _pad: [0; 7],
+        };
+        assert_eq!(check_motion(&good, Some(2)).valid, 1);
+        assert_eq!(check_motion(&good, Some(3)).valid, 0, "stale");
+        let mut nan = good;
+        nan.vel[1] = f64::NAN;
+        assert_eq!(check_motion(&nan, None).valid, 0);
+        assert!(check_motion(&nan, None).motion().is_none());
     }
 }

@@ -1,12 +1,19 @@
 //! supervisor: starts the deployment's processes in order, each once the one before it
-//! is ready (its first heartbeat), restarts one that dies unexpectedly (cleaning its
-//! stale iceoryx2 resources first), and stops them in reverse order when the run ends
-//! or on Ctrl-C.
+//! is ready (its first heartbeat); restarts one that exits or hangs as its policy in
+//! `[supervisor]` says (on-failure / always / never, at most so many restarts in a
+//! window, exponential backoff, startup timeout, heartbeat deadline), cleaning the
+//! stale iceoryx2 resources of the dead process before its successor starts; stops
+//! them in reverse order when the run ends or on Ctrl-C. With `WINCH_RUN_DIR` set it
+//! keeps `status.json` there for `winch status` and `winch top`.
 //!
 //! `supervisor --config FILE [--log FILE]`; exits 0 when the master (fake-hardware)
 //! completed the run.
 
 use msgs::{topic, Heartbeat, ServiceKind, NO_STAMP};
+use runtime::supervision::{
+    Decision, ProcState, ProcStatus, RestartBudget, Status, SupervisorEvent, SwapRequest,
+    SwapResult,
+};
 use runtime::{Args, Deployment, Fatal, Sub};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -14,13 +21,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// How long a process may take to send its first heartbeat.
-const STARTUP_TIMEOUT: Duration = Duration::from_secs(15);
-/// How often one process may be restarted in a run.
-const MAX_RESTARTS: u32 = 3;
+/// How often the status file is rewritten.
+const STATUS_PERIOD: Duration = Duration::from_millis(250);
 
 fn main() -> std::process::ExitCode {
     runtime::main_of(run)
+}
+
+/// The last heartbeat of a process.
+#[derive(Clone, Copy, Debug)]
+struct Beat {
+    at: Instant,
+    hb: Heartbeat,
 }
 
 /// One process of the deployment.
@@ -29,8 +41,30 @@ struct Proc {
     winch: Option<usize>,
     args: Vec<String>,
     child: Option<Child>,
+    state: ProcState,
+    started: Instant,
+    restart_at: Option<Instant>,
+    budget: RestartBudget,
     restarts: u32,
-    finished: bool,
+    beat: Option<Beat>,
+    cpu: (u64, Instant, f64),
+    /// Estimators: the generation the process runs (a hot swap raises it).
+    generation: u64,
+    /// Another binary than the one beside the supervisor (a hot swap may give one).
+    binary: Option<PathBuf>,
+    /// The next start takes over from the running generation (hot swap).
+    takeover: bool,
+}
+
+/// A generation on its way out after a hot swap.
+struct Retiring {
+    id: String,
+    label: String,
+    child: Child,
+    since: Instant,
+    from: u64,
+    to: u64,
+    new_pid: u32,
 }
 
 impl Proc {
@@ -38,6 +72,36 @@ impl Proc {
         match self.winch {
             Some(w) => format!("{}[{w}]", self.kind.binary()),
             None => self.kind.binary().to_string(),
+        }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    fn alive(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_some_and(|c| matches!(c.try_wait(), Ok(None)))
+    }
+}
+
+/// The supervisor's record of what happened, for the status file and the log.
+struct Events {
+    t0: Instant,
+    list: Vec<SupervisorEvent>,
+}
+
+impl Events {
+    fn push(&mut self, label: String, what: String) {
+        tracing::warn!("{label}: {what}");
+        self.list.push(SupervisorEvent {
+            t_s: self.t0.elapsed().as_secs_f64(),
+            label,
+            what,
+        });
+        if self.list.len() > 100 {
+            self.list.remove(0);
         }
     }
 }
@@ -56,46 +120,50 @@ fn binary(dir: &Path, kind: ServiceKind) -> Result<PathBuf, Fatal> {
 }
 
 fn spawn(dir: &Path, p: &mut Proc) -> Result<(), Fatal> {
-    let child = Command::new(binary(dir, p.kind)?)
-        .args(&p.args)
+    let exe = match &p.binary {
+        Some(b) => b.clone(),
+        None => binary(dir, p.kind)?,
+    };
+    let mut args = p.args.clone();
+    if p.generation > 1 {
+        args.extend(["--generation".to_string(), p.generation.to_string()]);
+    }
+    if std::mem::take(&mut p.takeover) {
+        args.push("--takeover".to_string());
+    }
+    let child = Command::new(exe)
+        .args(&args)
         .stdin(Stdio::null())
         .stdout(Stdio::inherit())
         .stderr(Stdio::inherit())
         .spawn()
         .map_err(|e| Fatal(format!("supervisor: cannot start {}: {e}", p.label())))?;
     p.child = Some(child);
+    p.state = ProcState::Starting;
+    p.started = Instant::now();
+    p.restart_at = None;
+    p.beat = None;
     Ok(())
 }
 
-/// Waits until `p` reports ready (a heartbeat with no cycle yet) or fails.
-fn await_ready(p: &mut Proc, beats: &Sub<Heartbeat>, stop: &AtomicBool) -> Result<(), Fatal> {
-    let until = Instant::now() + STARTUP_TIMEOUT;
-    let pid = p.child.as_ref().map_or(0, |c| c.id());
-    loop {
-        while let Some(b) = beats.receive().map_err(Fatal)? {
-            if b.pid == pid && b.cycle == NO_STAMP {
-                return Ok(());
+/// Takes in every heartbeat, ready ones move their process to Running.
+fn take_beats(procs: &mut [Proc], beats: &Sub<Heartbeat>) -> Result<(), Fatal> {
+    let now = Instant::now();
+    while let Some(hb) = beats.receive().map_err(Fatal)? {
+        if let Some(p) = procs.iter_mut().find(|p| p.pid() == hb.pid && hb.pid != 0) {
+            p.beat = Some(Beat { at: now, hb });
+            if p.state == ProcState::Starting {
+                p.state = ProcState::Running;
             }
         }
-        if let Some(c) = p.child.as_mut() {
-            if let Ok(Some(status)) = c.try_wait() {
-                return Err(Fatal(format!(
-                    "supervisor: {} exited during start-up ({status})",
-                    p.label()
-                )));
-            }
-        }
-        if Instant::now() > until {
-            return Err(Fatal(format!(
-                "supervisor: {} sent no heartbeat within {} s of starting",
-                p.label(),
-                STARTUP_TIMEOUT.as_secs()
-            )));
-        }
-        if stop.load(Ordering::SeqCst) {
-            return Err(Fatal("supervisor: interrupted during start-up".into()));
-        }
-        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(())
+}
+
+fn kill(p: &mut Proc) {
+    if let Some(c) = p.child.as_mut() {
+        let _ = c.kill();
+        let _ = c.wait();
     }
 }
 
@@ -115,8 +183,92 @@ fn terminate(procs: &mut [Proc]) {
                     let _ = c.kill();
                     let _ = c.wait();
                 }
+                if p.state == ProcState::Running || p.state == ProcState::Starting {
+                    p.state = ProcState::Stopped;
+                }
             }
         }
+    }
+}
+
+/// CPU time of a process so far [clock ticks], from /proc.
+fn cpu_ticks(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // the command name may hold spaces: fields count from the last ')'
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name
+    Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+fn status(dep: &Deployment, procs: &mut [Proc], events: &Events, running: bool) -> Status {
+    // SAFETY: sysconf has no preconditions
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+    let now = Instant::now();
+    let processes = procs
+        .iter_mut()
+        .map(|p| {
+            let pid = p.pid();
+            let live = matches!(p.state, ProcState::Running | ProcState::Starting);
+            if live {
+                if let Some(ticks) = cpu_ticks(pid) {
+                    let (last, at, _) = p.cpu;
+                    let dt = now.duration_since(at).as_secs_f64();
+                    if dt > 0.0 && ticks >= last {
+                        p.cpu = (ticks, now, 100.0 * (ticks - last) as f64 / hz / dt);
+                    } else {
+                        p.cpu = (ticks, now, p.cpu.2);
+                    }
+                }
+            }
+            let hb = p.beat.map(|b| b.hb);
+            ProcStatus {
+                label: p.label(),
+                service: p.kind.binary().to_string(),
+                winch: p.winch,
+                pid: if live { pid } else { 0 },
+                state: p.state,
+                restarts: p.restarts,
+                uptime_s: if live {
+                    p.started.elapsed().as_secs_f64()
+                } else {
+                    0.0
+                },
+                cycle: hb.map(|h| h.cycle).filter(|&c| c != NO_STAMP),
+                late: hb.map_or(0, |h| h.late),
+                lateness_p99_us: hb.map_or(0.0, |h| h.lateness_p99_us as f64),
+                lateness_max_us: hb.map_or(0.0, |h| h.lateness_max_us as f64),
+                cpu_percent: if live { p.cpu.2 } else { 0.0 },
+                cpu_total_s: p.cpu.0 as f64 / hz,
+                force_error_rms: (p.kind == ServiceKind::WinchController)
+                    .then(|| hb.map_or(0.0, |h| h.force_error_rms as f64)),
+                heartbeat_age_ms: p
+                    .beat
+                    .map_or(0.0, |b| now.duration_since(b.at).as_secs_f64() * 1e3),
+            }
+        })
+        .collect();
+    Status {
+        deployment: dep.deployment.name.clone(),
+        mode: dep.deployment.mode.as_str().to_string(),
+        supervisor_pid: std::process::id(),
+        uptime_s: events.t0.elapsed().as_secs_f64(),
+        running,
+        processes,
+        events: events.list.clone(),
+        iox_prefix: std::env::var(runtime::ENV_PREFIX).unwrap_or_default(),
+        iox_root: std::env::var(runtime::ENV_ROOT).unwrap_or_default(),
+    }
+}
+
+/// Writes the status file atomically (a reader never sees half a file).
+fn write_status(dir: &Path, s: &Status) {
+    let tmp = dir.join("status.json.tmp");
+    let Ok(text) = serde_json::to_string_pretty(s) else {
+        return;
+    };
+    if std::fs::write(&tmp, text).is_ok() {
+        let _ = std::fs::rename(&tmp, dir.join("status.json"));
     }
 }
 
@@ -134,12 +286,13 @@ fn run() -> Result<(), Fatal> {
         .ok()
         .and_then(|p| p.parent().map(Path::to_path_buf))
         .ok_or_else(|| Fatal("supervisor: cannot find its own directory".into()))?;
+    let run_dir = std::env::var(runtime::ENV_RUN_DIR).ok().map(PathBuf::from);
     let node = runtime::create_node("supervisor").map_err(|e| Fatal(format!("supervisor: {e}")))?;
     let beats = Sub::<Heartbeat>::new(&node, topic::HEARTBEAT).map_err(Fatal)?;
     let config = args.config.display().to_string();
     let log = args.log.as_ref().map(|p| p.display().to_string());
     let mut procs = Vec::new();
-    let base = |kind, winch: Option<usize>, extra: Vec<String>| {
+    let base = |kind: ServiceKind, winch: Option<usize>, extra: Vec<String>| {
         let mut a = vec!["--config".to_string(), config.clone()];
         if let Some(w) = winch {
             a.extend(["--winch".to_string(), w.to_string()]);
@@ -150,8 +303,16 @@ fn run() -> Result<(), Fatal> {
             winch,
             args: a,
             child: None,
+            state: ProcState::Starting,
+            started: Instant::now(),
+            restart_at: None,
+            budget: RestartBudget::new(dep.supervisor.policy(kind)),
             restarts: 0,
-            finished: false,
+            beat: None,
+            cpu: (0, Instant::now(), 0.0),
+            generation: 1,
+            binary: None,
+            takeover: false,
         }
     };
     if let Some(l) = &log {
@@ -177,77 +338,351 @@ fn run() -> Result<(), Fatal> {
         .flat_map(|l| ["--log".to_string(), l.clone()])
         .collect();
     procs.push(base(ServiceKind::FakeHardware, None, fh_extra));
+    let master = procs.len() - 1;
+    let mut events = Events {
+        t0: Instant::now(),
+        list: Vec::new(),
+    };
 
     let cleaned = runtime::cleanup_dead_nodes().unwrap_or(0);
     if cleaned > 0 {
         tracing::info!("removed {cleaned} dead nodes before start");
     }
+    // ordered start: each process once the one before it is ready
     for i in 0..procs.len() {
         let started = spawn(&dir, &mut procs[i]).and_then(|_| {
-            let (p, beats, stop) = (&mut procs[i], &beats, &stop);
-            await_ready(p, beats, stop)
+            let timeout = Duration::from_millis(procs[i].budget.policy().startup_timeout_ms);
+            loop {
+                take_beats(&mut procs, &beats)?;
+                let p = &mut procs[i];
+                if p.state == ProcState::Running {
+                    return Ok(());
+                }
+                if let Some(Ok(Some(status))) = p.child.as_mut().map(|c| c.try_wait()) {
+                    return Err(Fatal(format!(
+                        "supervisor: {} exited during start-up ({status})",
+                        p.label()
+                    )));
+                }
+                if p.started.elapsed() > timeout {
+                    return Err(Fatal(format!(
+                        "supervisor: {} sent no heartbeat within {} ms of starting (startup_timeout_ms)",
+                        p.label(),
+                        timeout.as_millis()
+                    )));
+                }
+                if stop.load(Ordering::SeqCst) {
+                    return Err(Fatal("supervisor: interrupted during start-up".into()));
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
         });
         if let Err(e) = started {
             terminate(&mut procs);
+            if let Some(d) = &run_dir {
+                events.push(procs[i].label(), e.to_string());
+                write_status(d, &status(&dep, &mut procs, &events, false));
+            }
+            drop(beats);
+            drop(node);
+            clean_namespace();
             return Err(e);
         }
     }
-    // run: restart what dies, end when the master has finished
-    let master = procs.len() - 1;
+    // run: restart what dies or hangs, end when the master has finished
+    let total = dep.total_cycles();
     let mut result = Ok(());
+    let mut retiring: Vec<Retiring> = Vec::new();
+    let mut last_status = Instant::now() - STATUS_PERIOD;
     loop {
         if stop.load(Ordering::SeqCst) {
             result = Err(Fatal("supervisor: stopped by Ctrl-C".into()));
             break;
         }
-        while beats.receive().map_err(Fatal)?.is_some() {}
-        for (i, p) in procs.iter_mut().enumerate() {
-            if p.finished {
-                continue;
+        take_beats(&mut procs, &beats)?;
+        let master_done = procs[master].state == ProcState::Finished;
+        for p in procs.iter_mut() {
+            let now = Instant::now();
+            match p.state {
+                ProcState::Finished | ProcState::Failed | ProcState::Stopped => continue,
+                ProcState::Backoff => {
+                    if p.restart_at.is_some_and(|t| now >= t) && !master_done {
+                        // the dead process's ports and nodes go before its successor
+                        let _ = runtime::cleanup_dead_nodes();
+                        spawn(&dir, p)?;
+                        p.restarts += 1;
+                        events.push(p.label(), format!("restarted (pid {})", p.pid()));
+                    }
+                    continue;
+                }
+                ProcState::Starting | ProcState::Running => {}
             }
-            let Some(c) = p.child.as_mut() else { continue };
-            let Ok(Some(status)) = c.try_wait() else {
-                continue;
+            let policy = *p.budget.policy();
+            let exit = p.child.as_mut().and_then(|c| c.try_wait().ok().flatten());
+            let (failed, why) = match exit {
+                Some(status) => (!status.success(), format!("exited ({status})")),
+                None => {
+                    let silent = p.beat.map_or(p.started, |b| b.at).elapsed();
+                    match p.state {
+                        ProcState::Running
+                            if silent > Duration::from_millis(policy.heartbeat_deadline_ms) =>
+                        {
+                            kill(p);
+                            (
+                                true,
+                                format!(
+                                    "hung: no heartbeat for {} ms (heartbeat_deadline_ms = {}); killed",
+                                    silent.as_millis(),
+                                    policy.heartbeat_deadline_ms
+                                ),
+                            )
+                        }
+                        ProcState::Starting
+                            if silent > Duration::from_millis(policy.startup_timeout_ms) =>
+                        {
+                            kill(p);
+                            (
+                                true,
+                                format!(
+                                    "not ready within {} ms (startup_timeout_ms); killed",
+                                    policy.startup_timeout_ms
+                                ),
+                            )
+                        }
+                        _ => continue,
+                    }
+                }
             };
-            if status.success() {
-                p.finished = true;
+            let its_work_done = p
+                .beat
+                .is_some_and(|b| b.hb.cycle != NO_STAMP && b.hb.cycle + 1 >= total);
+            if !failed && (its_work_done || master_done) {
+                p.state = ProcState::Finished;
                 continue;
             }
-            if i == master || p.restarts >= MAX_RESTARTS {
-                result = Err(Fatal(format!(
-                    "supervisor: {} failed ({status}) after {} restarts",
-                    p.label(),
-                    p.restarts
-                )));
-                break;
+            let uptime = p.started.elapsed().as_secs_f64();
+            let t = events.t0.elapsed().as_secs_f64();
+            match p.budget.on_exit(t, uptime, failed) {
+                Decision::Finished => p.state = ProcState::Finished,
+                Decision::RestartAfter(s) => {
+                    p.state = ProcState::Backoff;
+                    p.restart_at = Some(now + Duration::from_secs_f64(s));
+                    events.push(p.label(), format!("{why}; restart in {:.0} ms", s * 1e3));
+                }
+                Decision::GiveUp(reason) => {
+                    p.state = ProcState::Failed;
+                    events.push(p.label(), format!("{why}; not restarted: {reason}"));
+                    result = Err(Fatal(format!(
+                        "supervisor: {} {why}; not restarted: {reason}",
+                        p.label()
+                    )));
+                }
             }
-            p.restarts += 1;
-            tracing::warn!("{} exited ({status}); restarting", p.label());
-            let _ = runtime::cleanup_dead_nodes();
-            spawn(&dir, p)?;
         }
-        if result.is_err() || procs[master].finished {
+        if let Some(d) = &run_dir {
+            for (id, req) in take_requests(d) {
+                match start_swap(&dir, &mut procs, &req) {
+                    Ok(r) => {
+                        events.push(
+                            r.label.clone(),
+                            format!(
+                                "hot swap: generation {} started (pid {}) beside generation {}",
+                                r.to, r.new_pid, r.from
+                            ),
+                        );
+                        retiring.push(Retiring { id, ..r });
+                    }
+                    Err(message) => answer(d, &id, false, 0, 0, 0, 0.0, message),
+                }
+            }
+            retiring.retain_mut(|r| {
+                let exited = r.child.try_wait().ok().flatten();
+                let (ok, message) = match exited {
+                    Some(st) if st.success() => (
+                        true,
+                        format!(
+                            "generation {} took over; generation {} exited",
+                            r.to, r.from
+                        ),
+                    ),
+                    Some(st) => (false, format!("generation {} ended badly ({st})", r.from)),
+                    None if r.since.elapsed() > Duration::from_secs(15) => {
+                        let _ = r.child.kill();
+                        let _ = r.child.wait();
+                        (
+                            false,
+                            format!("generation {} did not hand over in 15 s; killed", r.from),
+                        )
+                    }
+                    None => return true,
+                };
+                events.push(r.label.clone(), format!("hot swap: {message}"));
+                let took = r.since.elapsed().as_secs_f64();
+                answer(d, &r.id, ok, r.from, r.to, r.new_pid, took, message);
+                false
+            });
+            if last_status.elapsed() >= STATUS_PERIOD {
+                write_status(d, &status(&dep, &mut procs, &events, true));
+                last_status = Instant::now();
+            }
+        }
+        if result.is_err() || procs[master].state == ProcState::Finished {
             break;
         }
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(Duration::from_millis(10));
     }
     // the others end on their own after the last cycle; give them a moment
     let until = Instant::now() + Duration::from_secs(5);
-    while Instant::now() < until
-        && procs.iter_mut().any(|p| {
-            p.child
-                .as_mut()
-                .is_some_and(|c| matches!(c.try_wait(), Ok(None)))
-        })
-    {
+    while Instant::now() < until && procs.iter_mut().any(|p| p.alive()) {
         std::thread::sleep(Duration::from_millis(10));
     }
     terminate(&mut procs);
+    for mut r in retiring {
+        let _ = r.child.kill();
+        let _ = r.child.wait();
+        if let Some(d) = &run_dir {
+            let message = "the run ended during the swap".to_string();
+            answer(d, &r.id, false, r.from, r.to, r.new_pid, 0.0, message);
+        }
+    }
+    for p in procs.iter_mut() {
+        if matches!(p.state, ProcState::Running | ProcState::Starting) {
+            p.state = ProcState::Finished;
+        }
+    }
+    if let Some(d) = &run_dir {
+        write_status(d, &status(&dep, &mut procs, &events, false));
+    }
     drop(beats);
     drop(node);
+    clean_namespace();
+    result
+}
+
+/// Swap requests waiting in the run directory (each taken once).
+fn take_requests(run_dir: &Path) -> Vec<(String, SwapRequest)> {
+    let dir = run_dir.join("requests");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for e in entries.filter_map(Result::ok) {
+        let p = e.path();
+        let Some(name) = p.file_name().and_then(|n| n.to_str()) else {
+            continue;
+        };
+        let Some(id) = name.strip_suffix(".request.json") else {
+            continue;
+        };
+        let taken = dir.join(format!("{id}.taken.json"));
+        if std::fs::rename(&p, &taken).is_err() {
+            continue;
+        }
+        match std::fs::read_to_string(&taken)
+            .map_err(|e| e.to_string())
+            .and_then(|t| serde_json::from_str::<SwapRequest>(&t).map_err(|e| e.to_string()))
+        {
+            Ok(r) => out.push((id.to_string(), r)),
+            Err(e) => answer(
+                run_dir,
+                id,
+                false,
+                0,
+                0,
+                0,
+                0.0,
+                format!("bad request: {e}"),
+            ),
+        }
+    }
+    out
+}
+
+/// Writes the answer to request `id`.
+#[allow(clippy::too_many_arguments)]
+fn answer(
+    run_dir: &Path,
+    id: &str,
+    ok: bool,
+    from: u64,
+    to: u64,
+    pid: u32,
+    took_s: f64,
+    message: String,
+) {
+    let r = SwapResult {
+        ok,
+        from_generation: from,
+        to_generation: to,
+        pid,
+        took_s,
+        message,
+    };
+    let dir = run_dir.join("requests");
+    let tmp = dir.join(format!("{id}.result.tmp"));
+    if let Ok(text) = serde_json::to_string_pretty(&r) {
+        if std::fs::write(&tmp, text).is_ok() {
+            let _ = std::fs::rename(&tmp, dir.join(format!("{id}.result.json")));
+        }
+    }
+}
+
+/// Starts the next generation of a running estimator beside it; the old one is
+/// returned to be watched until it exits.
+fn start_swap(dir: &Path, procs: &mut [Proc], req: &SwapRequest) -> Result<Retiring, String> {
+    if req.service != ServiceKind::Estimator.binary() {
+        return Err(format!(
+            "service `{}`: only the estimator can be swapped while it runs",
+            req.service
+        ));
+    }
+    let Some(p) = procs
+        .iter_mut()
+        .find(|p| p.kind == ServiceKind::Estimator && p.winch == Some(req.winch))
+    else {
+        return Err(format!(
+            "the deployment has no estimator for winch {}",
+            req.winch
+        ));
+    };
+    if p.state != ProcState::Running {
+        return Err(format!("{} is not running ({:?})", p.label(), p.state));
+    }
+    if let Some(b) = &req.binary {
+        let b = PathBuf::from(b);
+        if !b.is_file() {
+            return Err(format!("--binary {}: no such file", b.display()));
+        }
+        p.binary = Some(b);
+    }
+    let Some(old) = p.child.take() else {
+        return Err(format!("{} has no process", p.label()));
+    };
+    let from = p.generation;
+    p.generation += 1;
+    p.takeover = true;
+    if let Err(e) = spawn(dir, p) {
+        // the old generation goes on
+        p.generation = from;
+        p.child = Some(old);
+        p.state = ProcState::Running;
+        return Err(e.to_string());
+    }
+    Ok(Retiring {
+        id: String::new(),
+        label: p.label(),
+        child: old,
+        since: Instant::now(),
+        from,
+        to: p.generation,
+        new_pid: p.pid(),
+    })
+}
+
+/// The supervisor's last act: what the deployment's processes left in shared memory.
+fn clean_namespace() {
     let _ = runtime::cleanup_dead_nodes();
     if let Err(e) = runtime::remove_domain_leftovers() {
         tracing::warn!("{e}");
     }
-    result
 }

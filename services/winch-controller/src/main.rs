@@ -4,8 +4,12 @@
 //!
 //! Consumption rule: cycle k uses sensor k, force command k and estimate k (lockstep:
 //! waits for all three). In realtime, once sensor k is here it waits at most 40 % of
-//! a cycle for estimate k, then uses the newest estimate and the newest force command.
-//! In a replay (`--replay`) the plan of cycle k names the stamps.
+//! a cycle for estimate k, then uses the newest estimate younger than
+//! `safety.estimate_max_age_s` without its prediction (or the offline parameters),
+//! and the newest target force; one older than two cycles is the outer loop's
+//! silence: the last one is held for `safety.force_hold_s`, then ramped to
+//! `safety.safe_tension`. In a replay (`--replay`) the plan of cycle k names the
+//! stamps, and the same rules give the same command.
 
 use msgs::{topic, EstimateMsg, ForceCmd, Plan, Sensor, ServiceKind, ServoCmd, NO_STAMP};
 use runtime::{Fatal, Inbox, Inputs, Mode, Service};
@@ -56,11 +60,18 @@ fn run() -> Result<(), Fatal> {
     let mut sensor_seen: Option<(u64, Instant)> = None;
     let mut done = false;
     let mut held = 0u64;
+    let mut stale = 0u64;
+    let safety = svc.deployment.safety;
+    let mut force = control::ForceFallback::new(safety, td);
+    let mut last_force: Option<ForceCmd> = None;
+    let mut last_estimate: Option<EstimateMsg> = None;
+    let mut generation = 0u64;
     svc.beat(NO_STAMP, 0);
     while !svc.stopping() && !done {
-        inputs
-            .wait(Duration::from_secs_f64(td * 0.2).min(Duration::from_millis(100)))
-            .map_err(|e| Fatal(format!("{name}: {e}")))?;
+        svc.wait(
+            &inputs,
+            Duration::from_secs_f64(td * 0.2).min(Duration::from_millis(100)),
+        )?;
         let err = |e: String| Fatal(format!("{name}: {e}"));
         while let Some(m) = sensors.receive().map_err(err)? {
             s_box.push(m);
@@ -69,7 +80,19 @@ fn run() -> Result<(), Fatal> {
             f_box.push(m);
         }
         while let Some(m) = estimates.receive().map_err(err)? {
-            e_box.push(m);
+            // a hot-swapped estimator's successor has a higher generation: once it
+            // speaks, the controller listens to it only
+            if m.generation >= generation {
+                if m.generation > generation && generation > 0 {
+                    tracing::info!(
+                        "winch {i}: estimates of generation {} from cycle {} on",
+                        m.generation,
+                        m.stamp
+                    );
+                }
+                generation = m.generation;
+                e_box.push(m);
+            }
         }
         while let Some(m) = plans.receive().map_err(err)? {
             p_box.push(m);
@@ -82,13 +105,16 @@ fn run() -> Result<(), Fatal> {
                 };
                 let e = match p.estimate_stamp {
                     NO_STAMP => None,
-                    k => match e_box.get(k) {
+                    k => match e_box.get(k).or(last_estimate.filter(|e| e.stamp == k)) {
                         Some(e) => Some(e),
                         None => break,
                     },
                 };
-                match (s_box.get(p.sensor_stamp), f_box.get(p.force_stamp)) {
-                    (Some(s), Some(f)) => (p.stamp, s, Some(f), e),
+                let f = f_box
+                    .get(p.force_stamp)
+                    .or(last_force.filter(|f| f.stamp == p.force_stamp));
+                match (s_box.get(p.sensor_stamp), f) {
+                    (Some(s), Some(f)) => (p.stamp, s, Some(f), e, Some(p.generation)),
                     _ => break,
                 }
             } else {
@@ -114,18 +140,26 @@ fn run() -> Result<(), Fatal> {
                         if e.is_none() && since.elapsed().as_secs_f64() < 0.4 * td {
                             break;
                         }
-                        (
-                            f_box.get(k).or(f_box.latest_up_to(k)),
-                            e.or(e_box.latest_up_to(k)),
-                        )
+                        // a missing estimate: the last one, while it is young enough
+                        let e = e
+                            .or(last_estimate)
+                            .filter(|e| (k - e.stamp) as f64 * td <= safety.estimate_max_age_s);
+                        (f_box.get(k).or(f_box.latest_up_to(k)).or(last_force), e)
                     }
                 };
-                (k, s, f, e)
+                (k, s, f, e, None)
             };
-            let (k, s, f, e) = picked;
+            let (k, s, f, e, label) = picked;
             let Some(f) = f else { break };
-            let est = e.map_or(offline, |e| e.estimate());
-            let (theta_c, was_held) = match controller.step(&s.sample(), f.f_c, &est) {
+            // the outer loop's target when it is fresh; else held, then ramped
+            let Some(f_c) = force.f_c(fresh_force(k, &f)) else {
+                break;
+            };
+            let est = choose_estimate(k, e.as_ref(), &offline);
+            if e.is_none_or(|e| e.stamp != k) {
+                stale += 1;
+            }
+            let (theta_c, was_held) = match controller.step(&s.sample(), f_c, &est) {
                 Ok(th) => (th, !s.sample().is_usable()),
                 Err(_) => (f64::NAN, true),
             };
@@ -139,21 +173,66 @@ fn run() -> Result<(), Fatal> {
                 sensor_stamp: s.stamp,
                 force_stamp: f.stamp,
                 estimate_stamp: e.map_or(NO_STAMP, |e| e.stamp),
-                estimate_generation: e.map_or(0, |e| e.generation),
+                // a replay labels the estimate as the recorded command did (during a
+                // hot swap two generations computed it, bit for bit the same)
+                estimate_generation: label
+                    .filter(|&g| g > 0 && e.is_some())
+                    .unwrap_or(e.map_or(0, |e| e.generation)),
                 theta_c,
                 held: was_held as u8,
                 _pad: [0; 7],
             })
             .map_err(err)?;
+            if last_force.is_none_or(|l| f.stamp > l.stamp) {
+                last_force = Some(f);
+            }
+            if let Some(e) = e.filter(|e| e.stamp == k) {
+                last_estimate = Some(e);
+            }
             next = k + 1;
             done = k >= last_cycle;
-            if k % 50 == 0 {
-                svc.beat(k, held);
-            }
+            svc.force_error(f.f_c_at_sample - s.f);
+            svc.done(k, held + stale);
             s_box.drop_before(next);
             f_box.drop_before(next.saturating_sub(8));
             e_box.drop_before(next.saturating_sub(8));
         }
     }
+    if stale > 0 {
+        tracing::warn!("winch {i}: {stale} cycles ran without a fresh estimate");
+    }
     Ok(())
+}
+
+/// Cycles a target force may lag its cycle and still count as the outer loop's
+/// (it is computed on the master's tick, which comes after the samples).
+const FORCE_LAG: u64 = 2;
+
+/// The target force of cycle `k` from `f`, if `f` is fresh enough to be the outer
+/// loop's; otherwise the fallback holds, then ramps. A replay applies the same rule
+/// to the force its plan names.
+fn fresh_force(k: u64, f: &ForceCmd) -> Option<f64> {
+    (f.stamp + FORCE_LAG >= k).then_some(f.f_c)
+}
+
+/// The estimate a cycle `k` uses: the estimator's of cycle k; an older one with its
+/// prediction dropped (its parameters still hold, its predicted drum angle does
+/// not: the controller then uses the measured one, as (7)); with none, the offline
+/// parameters. The same rule serves a replay, which names the estimate it had.
+fn choose_estimate(
+    k: u64,
+    e: Option<&EstimateMsg>,
+    offline: &control::Estimate,
+) -> control::Estimate {
+    match e {
+        Some(e) if e.stamp == k => e.estimate(),
+        Some(e) => control::Estimate {
+            warm: false,
+            ..e.estimate()
+        },
+        None => control::Estimate {
+            warm: false,
+            ..*offline
+        },
+    }
 }

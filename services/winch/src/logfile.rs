@@ -21,20 +21,33 @@ pub enum LogCommand {
         /// The run log.
         file: PathBuf,
     },
+    /// Every entry of cycles FROM..=TO, one per line (all segments of the run).
+    Dump {
+        /// The run log.
+        file: PathBuf,
+        /// First cycle.
+        #[arg(long, default_value_t = 0)]
+        from: u64,
+        /// Last cycle.
+        #[arg(long, default_value_t = u64::MAX)]
+        to: u64,
+    },
 }
 
 fn read(path: &Path) -> Result<runlog::RunLog, String> {
     runlog::read(path).map_err(|e| e.to_string())
 }
 
-/// The result figures of a log.
+/// The result figures of a run: every segment of its log.
 pub fn summarize(path: &Path) -> Result<runlog::RunSummary, String> {
-    Ok(runlog::summarize(&read(path)?))
+    let (log, _) = runlog::read_run(path).map_err(|e| e.to_string())?;
+    Ok(runlog::summarize(&log))
 }
 
 /// Writes one CSV per winch.
 pub fn export(a: &ExportArgs) -> Result<(), String> {
-    let log = read(&a.file)?;
+    // every segment of the run
+    let (log, _) = runlog::read_run(&a.file).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&a.csv)
         .map_err(|e| format!("{}: cannot create: {e}", a.csv.display()))?;
     let winches = log.winches();
@@ -56,6 +69,17 @@ pub fn log(c: &LogCommand) -> Result<(), String> {
     match c {
         LogCommand::Info { file } => {
             print!("{}", runlog::info(&read(file)?, file));
+            Ok(())
+        }
+        LogCommand::Dump { file, from, to } => {
+            let (log, _) = runlog::read_run(file).map_err(|e| e.to_string())?;
+            for e in log
+                .entries
+                .iter()
+                .filter(|e| (*from..=*to).contains(&e.stamp()))
+            {
+                println!("{e:?}");
+            }
             Ok(())
         }
     }

@@ -1,9 +1,12 @@
 //! `winch`: the front door of the winch stack.
 
+mod chaos;
 mod diagnose_cmd;
 mod logfile;
 mod paper;
 mod replay;
+mod status;
+mod swap;
 mod up;
 
 use clap::{Parser, Subcommand};
@@ -40,6 +43,16 @@ enum Command {
     },
     /// Run a deployment (processes under the supervisor) and print its result.
     Up(up::UpArgs),
+    /// Run a deployment in realtime while killing its processes; check it keeps its
+    /// promises.
+    Chaos(chaos::ChaosArgs),
+    /// What the supervisor of a running deployment says about its processes.
+    Status(status::StatusArgs),
+    /// Start a new generation of a running process beside it and hand over
+    /// (`estimator --winch N`).
+    Swap(swap::SwapArgs),
+    /// The status, redrawn live in the terminal.
+    Top(status::TopArgs),
     /// Re-run a log's estimator and controller inputs through real processes and
     /// compare their outputs bit for bit.
     Replay(replay::ReplayArgs),
@@ -73,6 +86,10 @@ fn main() -> ExitCode {
         } => paper::run(&out, quick, seed, threads),
         Command::Up(args) => up::run(&args),
         Command::Replay(args) => replay::run(&args),
+        Command::Chaos(args) => chaos::run(&args),
+        Command::Status(args) => status::status(&args),
+        Command::Swap(args) => swap::run(&args),
+        Command::Top(args) => status::top(&args),
         Command::Export(args) => logfile::export(&args),
         Command::Log { command } => logfile::log(&command),
         Command::Diagnose(args) => diagnose_cmd::run_diagnose(&args),

@@ -230,6 +230,7 @@ fn replay(
                     sensor_stamp: e.sensor_stamp,
                     force_stamp: e.force_stamp,
                     estimate_stamp: msgs::NO_STAMP,
+                    generation: e.generation,
                 })?;
             }
             if let Some(c) = want_c {
@@ -238,6 +239,7 @@ fn replay(
                     sensor_stamp: c.sensor_stamp,
                     force_stamp: c.force_stamp,
                     estimate_stamp: c.estimate_stamp,
+                    generation: c.estimate_generation,
                 })?;
             }
             let (mut got_e, mut got_c) = (want_e.is_none(), want_c.is_none());

@@ -79,8 +79,12 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
         std::fs::create_dir_all(parent)
             .map_err(|e| format!("{}: cannot create: {e}", parent.display()))?;
     }
-    // the run's own iceoryx2 namespace, and the effective deployment beside the log
-    let run_dir = std::env::temp_dir().join(format!("winch-run-{unique}"));
+    // the run's own directory (a caller, a test, may choose it) with the effective
+    // deployment and the supervisor's status, and its own iceoryx2 namespace
+    let chosen_dir = std::env::var(runtime::ENV_RUN_DIR).ok().map(PathBuf::from);
+    let run_dir = chosen_dir
+        .clone()
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("winch-run-{unique}")));
     std::fs::create_dir_all(&run_dir)
         .map_err(|e| format!("{}: cannot create: {e}", run_dir.display()))?;
     let dep_file = run_dir.join("deployment.toml");
@@ -101,10 +105,19 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
         .arg(&record)
         .env(runtime::ENV_PREFIX, iox_prefix)
         .env(runtime::ENV_ROOT, iox_root)
+        .env(runtime::ENV_RUN_DIR, &run_dir)
         .status()
         .map_err(|e| format!("cannot start {}: {e}", supervisor.display()))?;
     let wall = started.elapsed().as_secs_f64();
-    let _ = std::fs::remove_dir_all(&run_dir);
+    let last_status = crate::status::read(&run_dir).ok();
+    if chosen_dir.is_none() {
+        let _ = std::fs::remove_dir_all(&run_dir);
+    }
+    if let Some(s) = &last_status {
+        for e in &s.events {
+            eprintln!("  t={:.2} s {}: {}", e.t_s, e.label, e.what);
+        }
+    }
     if !status.success() {
         return Err(format!(
             "the deployment failed ({status}); log so far: {}",

@@ -1,0 +1,249 @@
+//! The supervisor's policies on real processes: a SIGKILLed or hung process is
+//! restarted within its limits, a process whose policy is never ends the run, and a
+//! crash loop stops at max_restarts.
+
+use e2e::{deployment, pid_of, signal, Sandbox};
+use runtime::supervision::ProcState;
+use std::time::{Duration, Instant};
+
+fn finish(child: std::process::Child) -> (bool, String) {
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+fn running(s: &runtime::supervision::Status, label: &str) -> bool {
+    s.processes
+        .iter()
+        .any(|p| p.label == label && p.state == ProcState::Running && p.pid != 0)
+}
+
+#[test]
+fn killed_and_hung_processes_are_restarted_within_a_second() {
+    let sb = Sandbox::new("sup_restart");
+    let cfg = deployment(
+        &sb,
+        "d.toml",
+        &[
+            ("duration_s = 30.0", "duration_s = 8.0"),
+            (
+                "[servo_driver]",
+                "[supervisor.services.winch-controller]\nheartbeat_deadline_ms = 300\n\n[servo_driver]",
+            ),
+        ],
+    );
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
+    let all_up = |s: &runtime::supervision::Status| {
+        s.processes
+            .iter()
+            .all(|p| p.state == ProcState::Running && p.cycle.is_some())
+    };
+    let s = sb
+        .wait_status(Duration::from_secs(20), all_up)
+        .expect("every process runs");
+    // SIGKILL the estimator: a new one runs within a second
+    let old = pid_of(&s, "estimator[0]").unwrap();
+    let killed = Instant::now();
+    signal(old, libc::SIGKILL);
+    let s = sb
+        .wait_status(Duration::from_secs(3), |s| {
+            running(s, "estimator[0]") && pid_of(s, "estimator[0]") != Some(old)
+        })
+        .expect("the estimator is restarted");
+    let took = killed.elapsed();
+    assert!(took < Duration::from_secs(1), "restart took {took:?}");
+    // SIGSTOP the controller: it falls silent, is killed after 300 ms and restarted
+    let old = pid_of(&s, "winch-controller[0]").unwrap();
+    let stopped = Instant::now();
+    signal(old, libc::SIGSTOP);
+    let s = sb
+        .wait_status(Duration::from_secs(3), |s| {
+            running(s, "winch-controller[0]") && pid_of(s, "winch-controller[0]") != Some(old)
+        })
+        .expect("the hung controller is replaced");
+    let took = stopped.elapsed();
+    assert!(
+        took >= Duration::from_millis(300) && took < Duration::from_secs(1),
+        "replaced after {took:?}"
+    );
+    let hung = s
+        .events
+        .iter()
+        .find(|e| e.label == "winch-controller[0]" && e.what.contains("hung"))
+        .expect("the status names the hang");
+    assert!(
+        hung.what.contains("heartbeat_deadline_ms = 300"),
+        "{hung:?}"
+    );
+    let (ok, out) = finish(child);
+    assert!(ok, "{out}");
+    let last = sb.status().unwrap();
+    assert!(!last.running);
+    let restarts = |l: &str| {
+        last.processes
+            .iter()
+            .find(|p| p.label == l)
+            .unwrap()
+            .restarts
+    };
+    assert_eq!(restarts("estimator[0]"), 1);
+    assert_eq!(restarts("winch-controller[0]"), 1);
+    assert_eq!(restarts("servo-driver[0]"), 0);
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
+
+#[test]
+fn a_process_that_must_never_restart_ends_the_run() {
+    let sb = Sandbox::new("sup_never");
+    let cfg = deployment(
+        &sb,
+        "d.toml",
+        &[
+            ("duration_s = 30.0", "duration_s = 20.0"),
+            (
+                "[servo_driver]",
+                "[supervisor.services.outer-loop]\nrestart = \"never\"\n\n[servo_driver]",
+            ),
+        ],
+    );
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
+    let s = sb
+        .wait_status(Duration::from_secs(20), |s| running(s, "outer-loop"))
+        .expect("the outer loop runs");
+    signal(pid_of(&s, "outer-loop").unwrap(), libc::SIGKILL);
+    let (ok, out) = finish(child);
+    assert!(!ok, "the run went on: {out}");
+    assert!(
+        out.contains("outer-loop") && out.contains("restart = \"never\""),
+        "{out}"
+    );
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
+
+#[test]
+fn a_crash_loop_stops_at_max_restarts() {
+    let sb = Sandbox::new("sup_loop");
+    let cfg = deployment(
+        &sb,
+        "d.toml",
+        &[
+            ("duration_s = 30.0", "duration_s = 30.0"),
+            (
+                "[servo_driver]",
+                "[supervisor.services.sensor-acq]\nmax_restarts = 2\nwindow_s = 30.0\nbackoff_initial_ms = 40\n\n[servo_driver]",
+            ),
+        ],
+    );
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
+    let mut last_pid = None;
+    let mut backoffs = Vec::new();
+    for _ in 0..3 {
+        let s = sb
+            .wait_status(Duration::from_secs(20), |s| {
+                running(s, "sensor-acq") && pid_of(s, "sensor-acq") != last_pid
+            })
+            .unwrap_or_else(|| panic!("sensor-acq runs: {:#?}", sb.status()));
+        let pid = pid_of(&s, "sensor-acq").unwrap();
+        signal(pid, libc::SIGKILL);
+        last_pid = Some(pid);
+        let t = Instant::now();
+        if let Some(s) = sb.wait_status(Duration::from_secs(5), |s| {
+            pid_of(s, "sensor-acq").is_some_and(|p| Some(p) != last_pid)
+                || !s.running
+                || s.processes
+                    .iter()
+                    .any(|p| p.label == "sensor-acq" && p.state == ProcState::Failed)
+        }) {
+            if s.running {
+                backoffs.push(t.elapsed());
+            }
+        }
+    }
+    let (ok, out) = finish(child);
+    assert!(!ok, "the run went on: {out}");
+    assert!(
+        out.contains("sensor-acq") && out.contains("max_restarts = 2"),
+        "{out}"
+    );
+    // two restarts, the second after a doubled backoff
+    assert_eq!(backoffs.len(), 2, "{backoffs:?}");
+    let last = sb.status().unwrap();
+    let p = last
+        .processes
+        .iter()
+        .find(|p| p.label == "sensor-acq")
+        .unwrap();
+    assert_eq!((p.restarts, p.state), (2, ProcState::Failed));
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
+
+#[test]
+fn an_estimator_is_hot_swapped_without_a_missed_estimate() {
+    let sb = Sandbox::new("sup_swap");
+    let cfg = deployment(&sb, "d.toml", &[("duration_s = 30.0", "duration_s = 8.0")]);
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
+    let s = sb
+        .wait_status(Duration::from_secs(20), |s| running(s, "estimator[0]"))
+        .expect("the estimator runs");
+    let old = pid_of(&s, "estimator[0]").unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let out = sb
+        .command("winch")
+        .args(["swap", "estimator", "--winch", "0", "--run"])
+        .arg(sb.run_dir())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("generation 1 → 2"), "{text}");
+    // every cycle of the swap had its own cycle's estimate
+    assert!(text.contains("largest estimate age 0 cycles"), "{text}");
+    assert!(
+        text.contains("0 cycles on the offline parameters"),
+        "{text}"
+    );
+    let s = sb
+        .wait_status(Duration::from_secs(3), |s| {
+            s.events
+                .iter()
+                .any(|e| e.label == "estimator[0]" && e.what.contains("generation 1 exited"))
+        })
+        .unwrap_or_else(|| panic!("no handover event: {:?}", sb.status()));
+    let new = pid_of(&s, "estimator[0]").unwrap();
+    assert_ne!(new, old);
+    let (ok, out) = finish(child);
+    assert!(ok, "{out}");
+    // the controller used generation 2 to the end, and the run replays bit for bit
+    let run = record::runlog::read(&log).unwrap();
+    let last_gen = run
+        .entries
+        .iter()
+        .rev()
+        .find_map(|e| match e {
+            msgs::LogEntry::ServoCmd(0, c) => Some(c.estimate_generation),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(last_gen, 2);
+    let out = sb.winch(&["replay", log.to_str().unwrap(), "--check"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
