@@ -53,6 +53,13 @@ fn four_winches_hold_the_moored_model_and_repeat_bit_for_bit() {
         );
     }
     assert_eq!(log.winches(), vec![0, 1, 2, 3]);
+    // the model's motion is in the log, one reading per cycle
+    let motions = log
+        .entries
+        .iter()
+        .filter(|e| matches!(e, LogEntry::Motion(m) if m.valid == 1))
+        .count();
+    assert_eq!(motions, 1200);
     // every true tension inside the allocation's bounds, and tracked closely
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for e in &log.entries {
@@ -105,21 +112,60 @@ fn eight_winches_come_up_and_run() {
 }
 
 #[test]
+fn four_drives_share_one_canopen_bus_deterministically() {
+    let sb = Sandbox::new("labcan");
+    let cfg = deployment_from(
+        &sb,
+        "lab.toml",
+        "labcan.toml",
+        &[
+            ("duration_s = 30.0", "duration_s = 3.0"),
+            ("bus = \"direct\"", "bus = \"memory:can0\""),
+        ],
+    );
+    let (a, b) = (sb.path("a.wlog"), sb.path("b.wlog"));
+    let stdout = up(&sb, &cfg, &a, &["--lockstep"]);
+    assert!(stdout.contains("deadline misses 0"), "{stdout}");
+    up(&sb, &cfg, &b, &["--lockstep"]);
+    assert!(
+        std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+        "two lockstep runs over one shared CAN bus differ"
+    );
+    let log = runlog::read(&a).unwrap();
+    for w in 0..4 {
+        let (mae, _) = runlog::tracking(&log.rows(w)).unwrap();
+        assert!(mae < 0.05, "winch {w}: MAE_f* {mae} N");
+    }
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
+
+#[test]
 fn lab_configs_that_cannot_work_are_refused_with_their_key() {
     let sb = Sandbox::new("labbad");
-    for (edit, key) in [
-        (("winches = 4", "winches = 9"), "world.winches"),
-        (("f_min = 2.0", "f_min = 20.0"), "allocation"),
+    let cases: [(&[(&str, &str)], &str); 4] = [
+        (&[("winches = 4", "winches = 9")], "world.winches"),
+        (&[("f_min = 2.0", "f_min = 20.0")], "allocation"),
         (
-            ("bus = \"direct\"", "bus = [\"direct\", \"direct\"]"),
+            &[("bus = \"direct\"", "bus = [\"direct\", \"direct\"]")],
             "servo_driver.bus",
         ),
-    ] {
-        let cfg = deployment_from(&sb, "lab.toml", "bad.toml", &[edit]);
+        // five drives at 1 kHz do not fit on one classic CAN bus at 1 Mbit/s
+        (
+            &[
+                ("winches = 4", "winches = 5"),
+                ("rate_hz = 200.0", "rate_hz = 1000.0"),
+                ("daq_rate_hz = 1200.0", "daq_rate_hz = 2000.0"),
+                ("bus = \"direct\"", "bus = \"memory:can0\""),
+            ],
+            "servo_driver.bus",
+        ),
+    ];
+    for (edits, key) in cases {
+        let cfg = deployment_from(&sb, "lab.toml", "bad.toml", edits);
         let out = sb.winch(&["up", cfg.to_str().unwrap(), "--duration", "1"]);
         let err = String::from_utf8_lossy(&out.stderr).to_string();
-        assert!(!out.status.success(), "{edit:?} was accepted");
-        assert!(err.contains(key), "{edit:?}: {err}");
+        assert!(!out.status.success(), "{edits:?} was accepted");
+        assert!(err.contains(key), "{edits:?}: {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     }
 }

@@ -210,8 +210,14 @@ fn an_estimator_is_hot_swapped_without_a_missed_estimate() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(text.contains("generation 1 → 2"), "{text}");
-    // every cycle of the swap had its own cycle's estimate
-    assert!(text.contains("largest estimate age 0 cycles"), "{text}");
+    // every cycle of the swap had an estimate (in realtime, as at any time, a late
+    // estimator's cycle takes the one before: age 1; the lockstep test below
+    // shows the swap itself costs nothing)
+    assert!(
+        text.contains("largest estimate age 0 cycles")
+            || text.contains("largest estimate age 1 cycles"),
+        "{text}"
+    );
     assert!(
         text.contains("0 cycles on the offline parameters"),
         "{text}"
@@ -245,5 +251,69 @@ fn an_estimator_is_hot_swapped_without_a_missed_estimate() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
+
+#[test]
+fn a_hot_swap_in_lockstep_changes_no_command() {
+    let sb = Sandbox::new("sup_swap_ls");
+    let cfg = deployment(
+        &sb,
+        "d.toml",
+        &[("duration_s = 30.0", "duration_s = 120.0")],
+    );
+    let (plain, swapped) = (sb.path("plain.wlog"), sb.path("swapped.wlog"));
+    let out = sb.winch(&[
+        "up",
+        cfg.to_str().unwrap(),
+        "--record",
+        plain.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let child = sb.spawn_up(&cfg, &["--record", swapped.to_str().unwrap()]);
+    sb.wait_status(Duration::from_secs(20), |s| {
+        s.processes
+            .iter()
+            .any(|p| p.label == "estimator[0]" && p.cycle.is_some_and(|c| c > 200))
+    })
+    .expect("the run is under way");
+    let out = sb
+        .command("winch")
+        .args(["swap", "estimator", "--winch", "0", "--run"])
+        .arg(sb.run_dir())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("largest estimate age 0 cycles"), "{text}");
+    let (ok, out) = finish(child);
+    assert!(ok, "{out}");
+    // the new generation continued the old one's state: every command, to the bit
+    let (a, b) = (
+        record::runlog::read(&plain).unwrap(),
+        record::runlog::read(&swapped).unwrap(),
+    );
+    let (ca, cb) = (a.commands(0), b.commands(0));
+    assert_eq!(ca.len(), cb.len());
+    for (k, th) in &ca {
+        assert_eq!(th.to_bits(), cb[k].to_bits(), "θc differs at cycle {k}");
+    }
+    let generations: std::collections::BTreeSet<u64> = b
+        .entries
+        .iter()
+        .filter_map(|e| match e {
+            msgs::LogEntry::ServoCmd(0, c) => Some(c.estimate_generation),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(generations.into_iter().collect::<Vec<_>>(), vec![1, 2]);
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
 }

@@ -277,11 +277,15 @@ impl MotionMsg {
 /// One classic CAN frame on a shared-memory bus (`bus/{name}`): the in-memory
 /// bus between processes. Every port sees every frame; `sender` tells a port its own.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::CanFrame.v1")]
+#[type_name("winch::CanFrame.v2")]
 #[repr(C)]
 pub struct CanFrameMsg {
     /// The sending port (unique per process and port).
     pub sender: u64,
+    /// When it was sent, CLOCK_MONOTONIC [ns]: a receiver puts the frames of several
+    /// senders back into the bus's order (one subscriber does not see different
+    /// publishers' samples in send order, a CAN bus does).
+    pub sent_ns: u64,
     /// 11-bit COB-ID.
     pub id: u16,
     /// Data length 0..=8.
@@ -554,6 +558,8 @@ pub enum LogEntry {
     ServoState(u8, DriveState),
     /// Simulator truth.
     Truth(u8, TruthMsg),
+    /// The floating body's measured motion (the lab).
+    Motion(MotionMsg),
 }
 
 impl LogEntry {
@@ -567,6 +573,7 @@ impl LogEntry {
             LogEntry::ServoCmd(_, m) => m.stamp,
             LogEntry::ServoState(_, m) => m.stamp,
             LogEntry::Truth(_, m) => m.stamp,
+            LogEntry::Motion(m) => m.stamp,
         }
     }
 
@@ -581,6 +588,7 @@ impl LogEntry {
             LogEntry::ServoCmd(i, _) => (4, *i),
             LogEntry::ServoState(i, _) => (5, *i),
             LogEntry::Truth(i, _) => (6, *i),
+            LogEntry::Motion(_) => (7, 0),
         };
         (self.stamp(), topic, winch)
     }
@@ -595,6 +603,7 @@ impl LogEntry {
             LogEntry::ServoCmd(..) => topic::SERVO_CMD,
             LogEntry::ServoState(..) => topic::SERVO_STATE,
             LogEntry::Truth(..) => topic::TRUTH,
+            LogEntry::Motion(_) => topic::MOTION,
         }
     }
 }

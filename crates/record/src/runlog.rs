@@ -243,6 +243,39 @@ impl RunLog {
     }
 }
 
+/// The floating body's motion as CSV, one row per cycle that has it:
+/// `t,x,y,psi,u,v,r` (s, m, m, rad, m/s, m/s, rad/s); `None` when the log has none.
+pub fn motion_csv(log: &RunLog) -> Option<String> {
+    let mut times: BTreeMap<u64, f64> = BTreeMap::new();
+    let mut rows: BTreeMap<u64, msgs::MotionMsg> = BTreeMap::new();
+    for e in &log.entries {
+        match e {
+            LogEntry::Tick(t) => {
+                times.insert(t.stamp, t.t);
+            }
+            LogEntry::Motion(m) if m.valid == 1 => {
+                rows.insert(m.stamp, *m);
+            }
+            _ => {}
+        }
+    }
+    if rows.is_empty() {
+        return None;
+    }
+    let mut out = String::from("t,x,y,psi,u,v,r\n");
+    for (k, m) in rows {
+        let t = times.get(&k).copied().unwrap_or(f64::NAN);
+        let v: Vec<String> = std::iter::once(t)
+            .chain(m.pose)
+            .chain(m.vel)
+            .map(|x| format!("{x}"))
+            .collect();
+        out.push_str(&v.join(","));
+        out.push('\n');
+    }
+    Some(out)
+}
+
 /// The cycles a log covers.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Span {

@@ -32,6 +32,7 @@ pub struct IoxBus {
     sender: u64,
     spec: String,
     malformed: u64,
+    pending: std::collections::VecDeque<(CanFrame, u64)>,
 }
 
 impl IoxBus {
@@ -47,6 +48,7 @@ impl IoxBus {
             sender: next_sender(),
             spec,
             malformed: 0,
+            pending: std::collections::VecDeque::with_capacity(64),
         })
     }
 
@@ -69,6 +71,7 @@ impl Bus for IoxBus {
         })?;
         let m = CanFrameMsg {
             sender: self.sender,
+            sent_ns: crate::clock::now_ns(),
             id: f.id,
             len: f.len,
             _pad: [0; 5],
@@ -82,21 +85,35 @@ impl Bus for IoxBus {
     }
 
     fn recv(&mut self) -> Result<Option<CanFrame>, BusError> {
-        loop {
-            let m = self.rx.receive().map_err(|reason| BusError::Io {
+        Ok(self.recv_sent()?.map(|(f, _)| f))
+    }
+}
+
+impl IoxBus {
+    /// The next frame and when it was sent (CLOCK_MONOTONIC, ns), in the order the
+    /// frames were sent.
+    pub fn recv_sent(&mut self) -> Result<Option<(CanFrame, u64)>, BusError> {
+        if self.pending.is_empty() {
+            // everything sent so far, in the order it was sent (a bus's order)
+            let mut batch: Vec<CanFrameMsg> = Vec::new();
+            while let Some(m) = self.rx.receive().map_err(|reason| BusError::Io {
                 spec: self.spec.clone(),
                 op: "recv",
                 reason,
-            })?;
-            let Some(m) = m else { return Ok(None) };
-            if m.sender == self.sender {
-                continue;
+            })? {
+                if m.sender != self.sender {
+                    batch.push(m);
+                }
             }
-            match CanFrame::from_parts(m.id, m.len, m.data) {
-                Ok(f) => return Ok(Some(f)),
-                Err(_) => self.malformed += 1,
+            batch.sort_by_key(|m| m.sent_ns);
+            for m in batch {
+                match CanFrame::from_parts(m.id, m.len, m.data) {
+                    Ok(f) => self.pending.push_back((f, m.sent_ns)),
+                    Err(_) => self.malformed += 1,
+                }
             }
         }
+        Ok(self.pending.pop_front())
     }
 }
 
@@ -117,11 +134,19 @@ impl BusWaker {
 pub trait CanPort: Bus {
     /// The waker to attach to a WaitSet, if the bus has one.
     fn waker(&self) -> Option<BusWaker>;
+    /// The next frame and when it was sent, where the bus knows (CLOCK_MONOTONIC
+    /// ns): a SYNC producer counts only frames sent after its last SYNC.
+    fn recv_sent(&mut self) -> Result<Option<(CanFrame, Option<u64>)>, BusError> {
+        Ok(self.recv()?.map(|f| (f, None)))
+    }
 }
 
 impl CanPort for IoxBus {
     fn waker(&self) -> Option<BusWaker> {
         Some(BusWaker(Rc::clone(&self.rx)))
+    }
+    fn recv_sent(&mut self) -> Result<Option<(CanFrame, Option<u64>)>, BusError> {
+        Ok(IoxBus::recv_sent(self)?.map(|(f, t)| (f, Some(t))))
     }
 }
 

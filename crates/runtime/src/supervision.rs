@@ -162,14 +162,15 @@ impl SupervisorSection {
         Ok(())
     }
 
-    /// The policy of one service. Unless the file says otherwise, fake-hardware (the
-    /// simulated basin itself, the clock master) is never restarted.
+    /// The policy of one service. Unless its own entry says otherwise, fake-hardware
+    /// (the simulated basin itself, the clock master) is never restarted.
     pub fn policy(&self, kind: ServiceKind) -> Policy {
         let mut p = Policy::default();
+        self.default.apply(&mut p);
         if kind == ServiceKind::FakeHardware {
+            // the basin does not restart because the default says so
             p.restart = Restart::Never;
         }
-        self.default.apply(&mut p);
         if let Some(o) = self.services.get(kind.binary()) {
             o.apply(&mut p);
         }
@@ -389,10 +390,11 @@ mod tests {
     fn overrides_apply_by_binary_name() {
         let s = section(
             r#"
-default = { max_restarts = 4 }
+default = { max_restarts = 4, restart = "always" }
 [services.logger]
-restart = "always"
 heartbeat_deadline_ms = 300
+[services.sensor-acq]
+restart = "on-failure"
 "#,
         );
         s.check().unwrap();
@@ -400,7 +402,9 @@ heartbeat_deadline_ms = 300
         assert_eq!(l.restart, Restart::Always);
         assert_eq!(l.max_restarts, 4);
         assert_eq!(l.heartbeat_deadline_ms, 300);
-        assert_eq!(s.policy(ServiceKind::Estimator).restart, Restart::OnFailure);
+        assert_eq!(s.policy(ServiceKind::Estimator).restart, Restart::Always);
+        assert_eq!(s.policy(ServiceKind::SensorAcq).restart, Restart::OnFailure);
+        // the default does not make the basin restart; only its own entry could
         assert_eq!(s.policy(ServiceKind::FakeHardware).restart, Restart::Never);
     }
 

@@ -176,6 +176,9 @@ impl Drives {
         for b in &mut self.buses {
             for d in &mut b.drives {
                 d.emu.set_actual(shaft(d.winch));
+                // commissioning: the SYNC producer ticks while the other drives come
+                // up; cyclic operation (and its RPDO watchdog) starts at cycle 0
+                d.emu.arm_watchdog(false);
                 d.emu.poll(0);
             }
             b.flush()?;
@@ -205,6 +208,9 @@ impl Drives {
             for d in &mut b.drives {
                 d.emu.set_actual(shaft(d.winch));
                 d.emu.poll(c);
+                if k == 0 {
+                    d.emu.arm_watchdog(true);
+                }
                 d.latched = None;
             }
             b.note_states();

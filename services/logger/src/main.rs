@@ -60,6 +60,10 @@ fn run() -> Result<(), Fatal> {
     let cmds: Vec<_> = (0..n)
         .map(|i| svc.subscriber::<ServoCmd>(&w(topic::SERVO_CMD, i)))
         .collect::<Result<_, _>>()?;
+    let motion = match svc.deployment.has_platform() {
+        true => Some(svc.subscriber::<msgs::MotionMsg>(topic::MOTION)?),
+        false => None,
+    };
     let states: Vec<_> = (0..n)
         .map(|i| svc.subscriber::<DriveState>(&w(topic::SERVO_STATE, i)))
         .collect::<Result<_, _>>()?;
@@ -97,6 +101,11 @@ fn run() -> Result<(), Fatal> {
         let newest_truth = truth_seen.iter().copied().min().flatten();
         while let Some(m) = ticks.receive().map_err(err)? {
             insert(&mut pending, LogEntry::Tick(m));
+        }
+        if let Some(sub) = &motion {
+            while let Some(m) = sub.receive().map_err(err)? {
+                insert(&mut pending, LogEntry::Motion(m));
+            }
         }
         for i in 0..n {
             let b = i as u8;

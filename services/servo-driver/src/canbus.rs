@@ -46,6 +46,12 @@ const MAX_ATTEMPTS: u32 = 3;
 /// The other drives of the bus, as the SYNC producer sees them.
 struct SyncGate {
     others: Vec<Other>,
+    /// Lockstep: every drive on the bus was enabled before cycle 0 (fake-hardware's
+    /// power-on), so the SYNC of a cycle waits for every other drive's RPDO, whatever
+    /// this driver has seen of their states yet.
+    strict: bool,
+    /// When this producer last sent a SYNC (CLOCK_MONOTONIC ns).
+    last_sync_ns: u64,
 }
 
 struct Other {
@@ -55,7 +61,7 @@ struct Other {
 }
 
 impl SyncGate {
-    fn on_frame(&mut self, f: &CanFrame) {
+    fn on_frame(&mut self, f: &CanFrame, sent_ns: Option<u64>) {
         match f.cob() {
             Cob::Tpdo1(n) => {
                 if let (Some(o), Some(t)) = (
@@ -65,7 +71,9 @@ impl SyncGate {
                     o.enabled = decode_statusword(t.statusword) == State::OperationEnabled;
                 }
             }
-            Cob::Rpdo1(n) => {
+            // an RPDO counts for the next SYNC only if it was sent after the last
+            // one (the bus's order: a frame sent before it answered an older SYNC)
+            Cob::Rpdo1(n) if sent_ns.is_none_or(|t| t > self.last_sync_ns) => {
                 if let Some(o) = self.others.iter_mut().find(|o| o.node == n) {
                     o.rpdo = true;
                 }
@@ -75,13 +83,16 @@ impl SyncGate {
     }
     /// Every enabled drive's RPDO since the last SYNC is on the bus.
     fn ready(&self) -> bool {
-        self.others.iter().all(|o| !o.enabled || o.rpdo)
+        self.others
+            .iter()
+            .all(|o| o.rpdo || (!self.strict && !o.enabled))
     }
     fn all_enabled(&self) -> bool {
         self.others.iter().all(|o| o.enabled)
     }
-    fn synced(&mut self) {
+    fn synced(&mut self, at_ns: u64) {
         self.others.iter_mut().for_each(|o| o.rpdo = false);
+        self.last_sync_ns = at_ns;
     }
 }
 
@@ -107,10 +118,10 @@ impl Link {
     }
 
     fn drain(&mut self) -> Result<(), Fatal> {
-        while let Some(f) = self.bus.recv().map_err(|e| self.fail(e))? {
+        while let Some((f, sent)) = self.bus.recv_sent().map_err(|e| self.fail(e))? {
             self.meter.record(&f);
             self.axis.on_frame(&f, self.n);
-            self.gate.on_frame(&f);
+            self.gate.on_frame(&f, sent);
             let node = self.node;
             match f.cob() {
                 Cob::Tpdo1(n) | Cob::SdoTx(n) if n == node => self.replied = true,
@@ -138,8 +149,10 @@ impl Link {
     }
 
     fn sync(&mut self) -> Result<(), Fatal> {
+        // the boundary before the SYNC goes out: whatever is sent after it answers it
+        let at = now_ns();
         self.send(&sync_frame(None))?;
-        self.gate.synced();
+        self.gate.synced(at);
         Ok(())
     }
 
@@ -256,7 +269,11 @@ pub fn run(svc: Service, spec: BusSpec, node: u8, winches: Vec<usize>) -> Result
             axis: Axis::new(cfg),
             node: node_id,
             producer: node == 1,
-            gate: SyncGate { others },
+            gate: SyncGate {
+                others,
+                strict: dep.deployment.mode == Mode::Lockstep,
+                last_sync_ns: 0,
+            },
             meter: BusLoadMeter::new(),
             n: 0,
             replied: false,
@@ -301,6 +318,10 @@ impl Driver<'_> {
                 Duration::from_millis(100)
             };
             self.svc.wait(self.inputs, timeout)?;
+            let mut samples = Vec::new();
+            while let Some(s) = self.sensors.receive().map_err(|e| self.fail(e))? {
+                samples.push(s);
+            }
             self.link.drain()?;
             self.watch_axis();
             if let Some(e) = self.link.axis.error() {
@@ -313,7 +334,7 @@ impl Driver<'_> {
                 continue;
             }
             let mut newest: Option<u64> = None;
-            while let Some(s) = self.sensors.receive().map_err(|e| self.fail(e))? {
+            for s in samples {
                 self.first_sensor.get_or_insert(s.stamp);
                 newest = Some(s.stamp);
                 self.measured = Some(s);
@@ -335,7 +356,12 @@ impl Driver<'_> {
                     self.svc.done(k, self.limited);
                 }
             }
-            if idle && now_ns().saturating_sub(self.last_cycle_ns) as f64 > 2e9 * self.td {
+            // lockstep: only before cycle 0 (a slow cycle is not an idle bus)
+            let may_idle = self.mode == Mode::Realtime || self.first_sensor.is_none();
+            if idle
+                && may_idle
+                && now_ns().saturating_sub(self.last_cycle_ns) as f64 > 2e9 * self.td
+            {
                 // another drive is still coming up: it needs SYNCs for its TPDOs
                 let hold = self.link.axis.last_target_rad().unwrap_or(f64::NAN);
                 self.link.poll(hold)?;

@@ -44,7 +44,7 @@ pub fn summarize(path: &Path) -> Result<runlog::RunSummary, String> {
     Ok(runlog::summarize(&log))
 }
 
-/// Writes one CSV per winch.
+/// Writes one CSV per winch, and the floating body's motion when there is one.
 pub fn export(a: &ExportArgs) -> Result<(), String> {
     // every segment of the run
     let (log, _) = runlog::read_run(&a.file).map_err(|e| e.to_string())?;
@@ -60,6 +60,12 @@ pub fn export(a: &ExportArgs) -> Result<(), String> {
         std::fs::write(&path, runlog::csv(&rows))
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
         println!("{}: {} rows", path.display(), rows.len());
+    }
+    if let Some(text) = runlog::motion_csv(&log) {
+        let path = a.csv.join("platform.csv");
+        std::fs::write(&path, &text)
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        println!("{}: {} rows", path.display(), text.lines().count() - 1);
     }
     Ok(())
 }

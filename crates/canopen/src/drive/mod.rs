@@ -197,6 +197,7 @@ pub struct DriveEmulator {
     reaction: FaultReaction,
     tx: TxQueue,
     ignored: u64,
+    watchdog_armed: bool,
 }
 
 impl DriveEmulator {
@@ -236,7 +237,20 @@ impl DriveEmulator {
                 dropped: 0,
             },
             ignored: 0,
+            watchdog_armed: true,
         }
+    }
+
+    /// Arms or disarms the RPDO watchdog (armed from the start). A drive being
+    /// commissioned (the master brings the bus up, the SYNC producer ticking while
+    /// other drives are still coming up) is disarmed; arming starts the count anew
+    /// at the present cycle.
+    pub fn arm_watchdog(&mut self, armed: bool) {
+        if armed && !self.watchdog_armed {
+            self.last_sync = self.now;
+            self.last_rpdo = self.now;
+        }
+        self.watchdog_armed = armed;
     }
 
     /// Sets the position actual value from the simulation (rad); a non-finite
@@ -270,6 +284,7 @@ impl DriveEmulator {
         let wd = u64::from(self.cfg.watchdog_cycles);
         if enabled
             && wd > 0
+            && self.watchdog_armed
             && (cycle.saturating_sub(self.last_sync) > wd
                 || cycle.saturating_sub(self.last_rpdo) > wd)
         {
