@@ -317,3 +317,46 @@ fn a_hot_swap_in_lockstep_changes_no_command() {
     assert_eq!(generations.into_iter().collect::<Vec<_>>(), vec![1, 2]);
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
 }
+
+#[test]
+fn ctrl_c_stops_everything_and_leaves_nothing_behind() {
+    use std::os::unix::process::CommandExt;
+    let sb = Sandbox::new("sup_ctrlc");
+    let cfg = deployment(&sb, "d.toml", &[("duration_s = 30.0", "duration_s = 60.0")]);
+    let log = sb.path("run.wlog");
+    std::fs::create_dir_all(sb.run_dir()).unwrap();
+    // a terminal's Ctrl-C goes to the whole foreground process group
+    let child = sb
+        .command("winch")
+        .args(["up", cfg.to_str().unwrap(), "--realtime", "--record"])
+        .arg(&log)
+        .env(runtime::ENV_RUN_DIR, sb.run_dir())
+        .process_group(0)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pgid = child.id();
+    let s = sb
+        .wait_status(Duration::from_secs(20), |s| {
+            s.processes
+                .iter()
+                .all(|p| p.state == ProcState::Running && p.cycle.is_some())
+        })
+        .expect("the deployment runs");
+    let pids: Vec<u32> = s.processes.iter().map(|p| p.pid).collect();
+    // SAFETY: SIGINT to the process group of the child we started
+    assert_eq!(unsafe { libc::kill(-(pgid as i32), libc::SIGINT) }, 0);
+    let (ok, out) = finish(child);
+    assert!(!ok, "an interrupted run is not a success: {out}");
+    assert!(out.contains("Ctrl-C"), "{out}");
+    for pid in pids {
+        assert!(
+            !std::path::Path::new(&format!("/proc/{pid}")).exists(),
+            "process {pid} still runs"
+        );
+    }
+    // the log is readable to its last frame
+    assert!(record::runlog::read(&log).unwrap().span().is_some());
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}

@@ -202,12 +202,18 @@ impl RunLog {
         rows.into_values().collect()
     }
 
-    /// Cycles the master found no command for in time.
+    /// Cycles in which the master found no command in time for at least one winch.
     pub fn missed(&self) -> u64 {
-        self.entries
+        let mut k: Vec<u64> = self
+            .entries
             .iter()
-            .filter(|e| matches!(e, LogEntry::Truth(_, t) if t.missed == 1))
-            .count() as u64
+            .filter_map(|e| match e {
+                LogEntry::Truth(_, t) if t.missed == 1 => Some(t.stamp),
+                _ => None,
+            })
+            .collect();
+        k.dedup();
+        k.len() as u64
     }
 
     /// Release lateness of every cycle [µs] (realtime runs; zeros in lockstep).

@@ -137,7 +137,7 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
         );
     }
     println!(
-        "  deadline misses {}, cycles {}, log {}",
+        "  deadline misses {} (cycles in which a winch's command came late), cycles {}, log {}",
         summary.missed,
         summary.cycles,
         record.display()
