@@ -59,6 +59,32 @@ fn killed_and_hung_processes_are_restarted_within_a_second() {
         .expect("the estimator is restarted");
     let took = killed.elapsed();
     assert!(took < Duration::from_secs(1), "restart took {took:?}");
+    // `winch top` redraws the table in place; `winch status --json` is the same data
+    let top = sb
+        .command("winch")
+        .args(["top", "--count", "2", "--interval-ms", "100", "--run"])
+        .arg(sb.run_dir())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&top.stdout).to_string();
+    assert!(top.status.success(), "{text}");
+    assert_eq!(
+        text.matches("\x1b[2J\x1b[H").count(),
+        2,
+        "two redraws: {text}"
+    );
+    assert!(
+        text.contains("winch-controller[0]") && text.contains("late p99") && text.contains(" N"),
+        "{text}"
+    );
+    let json = sb
+        .command("winch")
+        .args(["status", "--json", "--run"])
+        .arg(sb.run_dir())
+        .output()
+        .unwrap();
+    let st: runtime::supervision::Status = serde_json::from_slice(&json.stdout).unwrap();
+    assert!(st.running && st.processes.len() == 7, "{st:?}");
     // SIGSTOP the controller: it falls silent, is killed after 300 ms and restarted
     let old = pid_of(&s, "winch-controller[0]").unwrap();
     let stopped = Instant::now();
