@@ -394,66 +394,113 @@ pub fn csv(rows: &[Row]) -> String {
     s
 }
 
-/// What `winch log info` prints.
-pub fn info(log: &RunLog, path: &Path) -> String {
+/// What `log info` learns from the entries, one at a time (no entry is kept).
+#[derive(Default)]
+struct InfoAcc {
+    topics: BTreeMap<&'static str, u64>,
+    winches: std::collections::BTreeSet<u8>,
+    ticks: Vec<u64>,
+    t0: f64,
+    t1: f64,
+    missed: Vec<u64>,
+    frames: u64,
+}
+
+impl InfoAcc {
+    fn new() -> Self {
+        InfoAcc {
+            t0: f64::INFINITY,
+            t1: f64::NEG_INFINITY,
+            ..InfoAcc::default()
+        }
+    }
+
+    fn add(&mut self, e: &LogEntry) {
+        self.frames += 1;
+        *self.topics.entry(e.topic()).or_default() += 1;
+        match e {
+            LogEntry::Sensor(i, _) => {
+                self.winches.insert(*i);
+            }
+            LogEntry::Tick(t) => {
+                self.ticks.push(t.stamp);
+                self.t0 = self.t0.min(t.t);
+                self.t1 = self.t1.max(t.t);
+            }
+            LogEntry::Truth(_, t) if t.missed == 1 => self.missed.push(t.stamp),
+            _ => {}
+        }
+    }
+}
+
+/// The header facts `log info` shows.
+struct InfoHead<'a> {
+    name: &'a str,
+    mode: &'a str,
+    seed: u64,
+    segment: u32,
+    services: &'a [(String, String)],
+}
+
+fn render_info(
+    path: &Path,
+    h: &InfoHead,
+    mut acc: InfoAcc,
+    bytes: u64,
+    damaged: &[Damage],
+    torn_tail: Option<u64>,
+) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "log        {}", path.display());
     let _ = writeln!(
         s,
         "deployment {} ({} mode, seed {}, segment {})",
-        log.name, log.mode, log.seed, log.segment
+        h.name, h.mode, h.seed, h.segment
     );
-    let services: Vec<String> = log
-        .services
-        .iter()
-        .map(|(n, v)| format!("{n} {v}"))
-        .collect();
+    let services: Vec<String> = h.services.iter().map(|(n, v)| format!("{n} {v}")).collect();
     let _ = writeln!(s, "services   {}", services.join(", "));
-    let mut topics: BTreeMap<&str, u64> = BTreeMap::new();
-    for e in &log.entries {
-        *topics.entry(e.topic()).or_default() += 1;
-    }
-    let t: Vec<String> = topics.iter().map(|(k, v)| format!("{k} ({v})")).collect();
+    let t: Vec<String> = acc
+        .topics
+        .iter()
+        .map(|(k, v)| format!("{k} ({v})"))
+        .collect();
     let _ = writeln!(s, "topics     {}", t.join(", "));
-    let _ = writeln!(s, "winches    {:?}", log.winches());
-    match log.span() {
-        Some(Span {
-            first: a,
-            last: b,
-            gaps,
-        }) => {
-            let times: Vec<f64> = log
-                .entries
-                .iter()
-                .filter_map(|e| match e {
-                    LogEntry::Tick(t) => Some(t.t),
-                    _ => None,
-                })
-                .collect();
-            let t0 = times.iter().cloned().fold(f64::INFINITY, f64::min);
-            let t1 = times.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let _ = writeln!(s, "winches    {:?}", acc.winches.iter().collect::<Vec<_>>());
+    acc.ticks.sort_unstable();
+    acc.ticks.dedup();
+    match (acc.ticks.first(), acc.ticks.last()) {
+        (Some(&a), Some(&b)) => {
             let _ = writeln!(
                 s,
-                "cycles     {a}..={b} ({} cycles), t {t0:.3}..{t1:.3} s",
-                b - a + 1
+                "cycles     {a}..={b} ({} cycles), t {:.3}..{:.3} s",
+                b - a + 1,
+                acc.t0,
+                acc.t1
             );
+            let gaps: Vec<String> = acc
+                .ticks
+                .windows(2)
+                .filter(|w| w[1] > w[0] + 1)
+                .map(|w| format!("{}..={}", w[0] + 1, w[1] - 1))
+                .collect();
             if gaps.is_empty() {
                 let _ = writeln!(s, "gaps       none");
             } else {
-                let g: Vec<String> = gaps.iter().map(|(x, y)| format!("{x}..={y}")).collect();
-                let _ = writeln!(s, "gaps       {}", g.join(", "));
+                let _ = writeln!(s, "gaps       {}", gaps.join(", "));
             }
         }
-        None => {
+        _ => {
             let _ = writeln!(s, "cycles     none");
         }
     }
-    let _ = writeln!(s, "misses     {}", log.missed());
-    let _ = writeln!(s, "frames     {} ({} bytes)", log.entries.len(), log.bytes);
-    for d in &log.damaged {
+    acc.missed.sort_unstable();
+    acc.missed.dedup();
+    let _ = writeln!(s, "misses     {}", acc.missed.len());
+    let _ = writeln!(s, "frames     {} ({} bytes)", acc.frames, bytes);
+    for d in damaged {
         let _ = writeln!(s, "damaged    {d}");
     }
-    match log.torn_tail {
+    match torn_tail {
         Some(o) => {
             let _ = writeln!(s, "torn tail  at byte {o} (the writer stopped mid-frame; everything before is intact)");
         }
@@ -462,4 +509,116 @@ pub fn info(log: &RunLog, path: &Path) -> String {
         }
     }
     s
+}
+
+/// What `winch log info` prints, of a log read whole.
+pub fn info(log: &RunLog, path: &Path) -> String {
+    let mut acc = InfoAcc::new();
+    for e in &log.entries {
+        acc.add(e);
+    }
+    let head = InfoHead {
+        name: &log.name,
+        mode: &log.mode,
+        seed: log.seed,
+        segment: log.segment,
+        services: &log.services,
+    };
+    render_info(path, &head, acc, log.bytes, &log.damaged, log.torn_tail)
+}
+
+/// [`info`] of a log file, streamed: no entry is kept, so an hour at 1 kHz of eight
+/// winches needs about the file's size in memory, not several times it.
+pub fn info_file(path: &Path) -> Result<String, RecordError> {
+    let r = LogReader::open(path)?;
+    let h = r.header().clone();
+    let services: Vec<(String, String)> = h
+        .services
+        .iter()
+        .map(|s| (s.name.clone(), s.version.clone()))
+        .collect();
+    let mut acc = InfoAcc::new();
+    let mut damaged = Vec::new();
+    let mut torn = None;
+    let mut frames = r.frames::<LogEntry>();
+    for f in frames.by_ref() {
+        match f {
+            Ok(f) => acc.add(&f.value),
+            Err(Damage::Torn { offset }) => torn = Some(offset),
+            Err(d) => damaged.push(d),
+        }
+    }
+    let torn = torn.or(frames.torn_tail().map(|t| t.offset));
+    let head = InfoHead {
+        name: &h.deployment_name,
+        mode: &h.mode,
+        seed: h.seed,
+        segment: h.segment,
+        services: &services,
+    };
+    Ok(render_info(
+        path,
+        &head,
+        acc,
+        r.bytes().len() as u64,
+        &damaged,
+        torn,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{LogHeader, LogWriter};
+    use msgs::{Sensor, Tick, TruthMsg};
+
+    #[test]
+    fn the_streamed_info_is_the_whole_read_info() {
+        let dir = std::env::temp_dir().join(format!("winch-info-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.wlog");
+        let mut w =
+            LogWriter::create(&path, &LogHeader::new("x = 1\n", "t", 3, "lockstep")).unwrap();
+        for k in (0..50u64).filter(|k| !(20..25).contains(k)) {
+            w.append(&LogEntry::Tick(Tick {
+                stamp: k,
+                t: k as f64 * 0.005,
+                ..Tick::default()
+            }))
+            .unwrap();
+            for i in [0u8, 2] {
+                w.append(&LogEntry::Sensor(
+                    i,
+                    Sensor {
+                        stamp: k,
+                        ..Sensor::default()
+                    },
+                ))
+                .unwrap();
+                w.append(&LogEntry::Truth(
+                    i,
+                    TruthMsg {
+                        stamp: k,
+                        missed: (k % 7 == 0) as u8,
+                        ..TruthMsg::default()
+                    },
+                ))
+                .unwrap();
+            }
+        }
+        w.flush().unwrap();
+        drop(w);
+        // a torn tail too
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes.truncate(bytes.len() - 3);
+        std::fs::write(&path, &bytes).unwrap();
+        let streamed = info_file(&path).unwrap();
+        assert_eq!(streamed, info(&read(&path).unwrap(), &path));
+        assert!(streamed.contains("gaps       20..=24"), "{streamed}");
+        assert!(streamed.contains("winches    [0, 2]"), "{streamed}");
+        // cycles 0, 7, …, 49 without 21: seven cycles with a miss
+        assert!(streamed.contains("misses     7"), "{streamed}");
+        assert!(streamed.contains("torn tail  at byte"), "{streamed}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -34,10 +34,6 @@ pub enum LogCommand {
     },
 }
 
-fn read(path: &Path) -> Result<runlog::RunLog, String> {
-    runlog::read(path).map_err(|e| e.to_string())
-}
-
 /// The result figures of a run: every segment of its log.
 pub fn summarize(path: &Path) -> Result<runlog::RunSummary, String> {
     let (log, _) = runlog::read_run(path).map_err(|e| e.to_string())?;
@@ -74,7 +70,8 @@ pub fn export(a: &ExportArgs) -> Result<(), String> {
 pub fn log(c: &LogCommand) -> Result<(), String> {
     match c {
         LogCommand::Info { file } => {
-            print!("{}", runlog::info(&read(file)?, file));
+            // streamed: a long run's log is summarised without holding its entries
+            print!("{}", runlog::info_file(file).map_err(|e| e.to_string())?);
             Ok(())
         }
         LogCommand::Dump { file, from, to } => {
