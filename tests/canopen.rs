@@ -18,24 +18,6 @@ const BUS: (&str, &str) = (
     "max_rate = 100.0\nbus = \"memory:can0\"",
 );
 
-fn up(sb: &Sandbox, config: &Path, log: &Path, extra: &[&str]) -> String {
-    let mut args = vec![
-        "up",
-        config.to_str().unwrap(),
-        "--record",
-        log.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let out = sb.winch(&args);
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(out.status.success(), "winch up failed: {text}");
-    text
-}
-
 fn mae(log: &Path) -> f64 {
     let l = runlog::read(log).unwrap();
     runlog::tracking(&l.rows(0)).expect("enough rows").0
@@ -56,8 +38,8 @@ fn lockstep_over_the_memory_bus_matches_the_direct_bus() {
     let direct = deployment(&sb, "direct.toml", &[dur]);
     let can = deployment(&sb, "can.toml", &[dur, BUS]);
     let (dlog, clog) = (sb.path("direct.wlog"), sb.path("can.wlog"));
-    up(&sb, &direct, &dlog, &["--lockstep"]);
-    let out = up(&sb, &can, &clog, &["--lockstep"]);
+    sb.up(&direct, &dlog, &["--lockstep"]);
+    let out = sb.up(&can, &clog, &["--lockstep"]);
     assert!(out.contains("deadline misses 0"), "{out}");
     let (m_direct, m_can) = (mae(&dlog), mae(&clog));
     println!("MAE_f*: direct {m_direct:.6} N, CANopen over memory:can0 {m_can:.6} N");
@@ -287,20 +269,11 @@ fn two_lockstep_runs_over_the_memory_bus_write_identical_logs() {
         &[("duration_s = 30.0", "duration_s = 3.0"), BUS],
     );
     let (a, b) = (sb.path("a.wlog"), sb.path("b.wlog"));
-    up(&sb, &cfg, &a, &["--lockstep", "--seed", "7"]);
-    up(&sb, &cfg, &b, &["--lockstep", "--seed", "7"]);
-    let (x, y) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
-    assert!(x.len() > 10_000, "a real log: {} bytes", x.len());
-    if let Some(i) = x.iter().zip(&y).position(|(p, q)| p != q) {
-        let (la, lb) = (runlog::read(&a).unwrap(), runlog::read(&b).unwrap());
-        let first = la.entries.iter().zip(&lb.entries).position(|(p, q)| p != q);
-        panic!(
-            "logs differ first at byte {i}, entry {first:?}: {:?} vs {:?}",
-            first.map(|j| la.entries[j]),
-            first.map(|j| lb.entries[j]),
-        );
-    }
-    assert_eq!(x.len(), y.len());
+    sb.up(&cfg, &a, &["--lockstep", "--seed", "7"]);
+    sb.up(&cfg, &b, &["--lockstep", "--seed", "7"]);
+    let bytes = std::fs::metadata(&a).unwrap().len();
+    assert!(bytes > 10_000, "a real log: {bytes} bytes");
+    e2e::assert_same_logs(&a, &b);
     assert!(
         sb.shm_leftovers().is_empty(),
         "left in /dev/shm: {:?}",

@@ -6,24 +6,6 @@ use e2e::{deployment_from, Sandbox};
 use msgs::LogEntry;
 use record::runlog;
 
-fn up(sb: &Sandbox, config: &std::path::Path, log: &std::path::Path, extra: &[&str]) -> String {
-    let mut args = vec![
-        "up",
-        config.to_str().unwrap(),
-        "--record",
-        log.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let out = sb.winch(&args);
-    assert!(
-        out.status.success(),
-        "winch up failed: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
-
 #[test]
 fn four_winches_hold_the_moored_model_and_repeat_bit_for_bit() {
     let sb = Sandbox::new("lab4");
@@ -34,24 +16,12 @@ fn four_winches_hold_the_moored_model_and_repeat_bit_for_bit() {
         &[("duration_s = 30.0", "duration_s = 6.0")],
     );
     let (a, b) = (sb.path("a.wlog"), sb.path("b.wlog"));
-    let stdout = up(&sb, &cfg, &a, &["--lockstep"]);
+    let stdout = sb.up(&cfg, &a, &["--lockstep"]);
     assert!(stdout.contains("winch 3: MAE_f*"), "{stdout}");
     assert!(stdout.contains("deadline misses 0"), "{stdout}");
-    up(&sb, &cfg, &b, &["--lockstep"]);
+    sb.up(&cfg, &b, &["--lockstep"]);
     let log = runlog::read(&a).unwrap();
-    if std::fs::read(&a).unwrap() != std::fs::read(&b).unwrap() {
-        let other = runlog::read(&b).unwrap();
-        let first = log
-            .entries
-            .iter()
-            .zip(&other.entries)
-            .position(|(p, q)| p != q);
-        panic!(
-            "two lockstep runs of the lab differ, first at entry {first:?}: {:?} vs {:?}",
-            first.map(|j| log.entries[j]),
-            first.map(|j| other.entries[j]),
-        );
-    }
+    e2e::assert_same_logs(&a, &b);
     assert_eq!(log.winches(), vec![0, 1, 2, 3]);
     // the model's motion is in the log, one reading per cycle
     let motions = log
@@ -104,7 +74,7 @@ fn eight_winches_come_up_and_run() {
         ],
     );
     let log = sb.path("run.wlog");
-    let stdout = up(&sb, &cfg, &log, &["--lockstep"]);
+    let stdout = sb.up(&cfg, &log, &["--lockstep"]);
     assert!(stdout.contains("winch 7: MAE_f*"), "{stdout}");
     let log = runlog::read(&log).unwrap();
     assert_eq!(log.winches(), (0..8).collect::<Vec<u8>>());
@@ -124,13 +94,10 @@ fn four_drives_share_one_canopen_bus_deterministically() {
         ],
     );
     let (a, b) = (sb.path("a.wlog"), sb.path("b.wlog"));
-    let stdout = up(&sb, &cfg, &a, &["--lockstep"]);
+    let stdout = sb.up(&cfg, &a, &["--lockstep"]);
     assert!(stdout.contains("deadline misses 0"), "{stdout}");
-    up(&sb, &cfg, &b, &["--lockstep"]);
-    assert!(
-        std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
-        "two lockstep runs over one shared CAN bus differ"
-    );
+    sb.up(&cfg, &b, &["--lockstep"]);
+    e2e::assert_same_logs(&a, &b);
     let log = runlog::read(&a).unwrap();
     for w in 0..4 {
         let (mae, _) = runlog::tracking(&log.rows(w)).unwrap();

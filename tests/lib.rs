@@ -97,6 +97,26 @@ impl Sandbox {
             .expect("winch up starts")
     }
 
+    /// Runs `winch up CONFIG --record LOG EXTRA…`, which must succeed; returns its
+    /// standard output (the run's result).
+    pub fn up(&self, config: &Path, log: &Path, extra: &[&str]) -> String {
+        let mut args = vec![
+            "up",
+            config.to_str().expect("a UTF-8 path"),
+            "--record",
+            log.to_str().expect("a UTF-8 path"),
+        ];
+        args.extend_from_slice(extra);
+        let out = self.winch(&args);
+        assert!(
+            out.status.success(),
+            "winch up failed: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).to_string()
+    }
+
     /// Runs `winch` with arguments and returns its output.
     pub fn winch(&self, args: &[&str]) -> Output {
         self.command("winch")
@@ -203,4 +223,35 @@ pub fn pid_of(s: &runtime::supervision::Status, label: &str) -> Option<u32> {
         .iter()
         .find(|p| p.label == label && p.pid != 0)
         .map(|p| p.pid)
+}
+
+/// Asserts two run logs are byte-identical; if not, names the first byte and the
+/// first entry where they differ.
+pub fn assert_same_logs(a: &Path, b: &Path) {
+    let (x, y) = (
+        std::fs::read(a).expect("log a"),
+        std::fs::read(b).expect("log b"),
+    );
+    if x == y {
+        return;
+    }
+    let i = x
+        .iter()
+        .zip(&y)
+        .position(|(p, q)| p != q)
+        .unwrap_or(x.len().min(y.len()));
+    let (la, lb) = (
+        record::runlog::read(a).unwrap(),
+        record::runlog::read(b).unwrap(),
+    );
+    let first = la.entries.iter().zip(&lb.entries).position(|(p, q)| p != q);
+    panic!(
+        "logs differ first at byte {i} ({} and {} bytes), entry {first:?}: {:?} vs {:?}; misses {} and {}",
+        x.len(),
+        y.len(),
+        first.map(|j| la.entries[j]),
+        first.map(|j| lb.entries[j]),
+        la.missed(),
+        lb.missed()
+    );
 }

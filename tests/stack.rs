@@ -4,30 +4,12 @@
 use e2e::{deployment, Sandbox};
 use record::runlog;
 
-fn up(sb: &Sandbox, config: &std::path::Path, log: &std::path::Path, extra: &[&str]) -> String {
-    let mut args = vec![
-        "up",
-        config.to_str().unwrap(),
-        "--record",
-        log.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let out = sb.winch(&args);
-    assert!(
-        out.status.success(),
-        "winch up failed: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
-
 #[test]
 fn lockstep_run_reproduces_the_in_process_simulation() {
     let sb = Sandbox::new("inproc");
     let cfg = deployment(&sb, "d.toml", &[("duration_s = 30.0", "duration_s = 6.0")]);
     let log = sb.path("run.wlog");
-    let stdout = up(&sb, &cfg, &log, &["--lockstep"]);
+    let stdout = sb.up(&cfg, &log, &["--lockstep"]);
     assert!(
         stdout.contains("MAE_f*") && stdout.contains("deadline misses 0"),
         "{stdout}"
@@ -89,25 +71,14 @@ fn two_lockstep_runs_write_identical_logs() {
     let sb = Sandbox::new("determinism");
     let cfg = deployment(&sb, "d.toml", &[("duration_s = 30.0", "duration_s = 3.0")]);
     let (a, b) = (sb.path("a.wlog"), sb.path("b.wlog"));
-    up(&sb, &cfg, &a, &["--seed", "7"]);
-    up(&sb, &cfg, &b, &["--seed", "7"]);
-    let (x, y) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    sb.up(&cfg, &a, &["--seed", "7"]);
+    sb.up(&cfg, &b, &["--seed", "7"]);
+    let x = std::fs::read(&a).unwrap();
     assert!(x.len() > 10_000, "a real log: {} bytes", x.len());
-    if let Some(i) = x.iter().zip(&y).position(|(p, q)| p != q) {
-        let (la, lb) = (runlog::read(&a).unwrap(), runlog::read(&b).unwrap());
-        let first = la.entries.iter().zip(&lb.entries).position(|(p, q)| p != q);
-        panic!(
-            "logs differ first at byte {i}, entry {first:?}: {:?} vs {:?}; misses {} and {}",
-            first.map(|j| la.entries[j]),
-            first.map(|j| lb.entries[j]),
-            la.missed(),
-            lb.missed()
-        );
-    }
-    assert_eq!(x.len(), y.len());
+    e2e::assert_same_logs(&a, &b);
     // another seed is another run
     let c = sb.path("c.wlog");
-    up(&sb, &cfg, &c, &["--seed", "8"]);
+    sb.up(&cfg, &c, &["--seed", "8"]);
     assert_ne!(x, std::fs::read(&c).unwrap());
 }
 
@@ -116,7 +87,7 @@ fn export_writes_the_rows_of_the_log() {
     let sb = Sandbox::new("export");
     let cfg = deployment(&sb, "d.toml", &[("duration_s = 30.0", "duration_s = 2.0")]);
     let log = sb.path("run.wlog");
-    up(&sb, &cfg, &log, &[]);
+    sb.up(&cfg, &log, &[]);
     let dir = sb.path("csv");
     let out = sb.winch(&[
         "export",
@@ -151,7 +122,7 @@ fn a_log_cut_anywhere_reads_to_its_last_whole_frame() {
     let sb = Sandbox::new("torn");
     let cfg = deployment(&sb, "d.toml", &[("duration_s = 30.0", "duration_s = 1.0")]);
     let log = sb.path("run.wlog");
-    up(&sb, &cfg, &log, &[]);
+    sb.up(&cfg, &log, &[]);
     let bytes = std::fs::read(&log).unwrap();
     let whole = runlog::read(&log).unwrap();
     assert!(whole.torn_tail.is_none());
@@ -182,7 +153,7 @@ fn replay_reproduces_lockstep_and_realtime_runs_bit_for_bit() {
     let cfg = deployment(&sb, "d.toml", &[("duration_s = 30.0", "duration_s = 2.0")]);
     for mode in ["--lockstep", "--realtime"] {
         let log = sb.path(&format!("run{mode}.wlog"));
-        up(&sb, &cfg, &log, &[mode]);
+        sb.up(&cfg, &log, &[mode]);
         let out = sb.winch(&["replay", log.to_str().unwrap(), "--check"]);
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(
