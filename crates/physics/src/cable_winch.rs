@@ -134,13 +134,26 @@ impl Winch {
     }
 }
 
+/// The force of `model` at rest with θw = 0 and the spring end at `theta_s`, with
+/// `f_prev` the force the model's force-dependent terms see (eq. 5's static part).
+pub(crate) fn force_at_rest(model: &ActuatorModel, theta_s: f64, f_prev: f64) -> f64 {
+    model.force(
+        0.0,
+        &DrumState {
+            theta_spring: theta_s,
+            theta_w: 0.0,
+            theta_w_dot: 0.0,
+        },
+        0.0,
+        f_prev,
+        0.0,
+    )
+}
+
 /// The shaft angle at which the static force of `model` equals `f` (θw = 0, at rest),
 /// by Newton's method on the monotone spring characteristic.
-pub(crate) fn solve_shaft_for_force(
-    model: &ActuatorModel,
-    f: f64,
-    force: impl Fn(&ActuatorModel, f64) -> f64,
-) -> Result<f64, PhysicsError> {
+pub(crate) fn solve_shaft_for_force(model: &ActuatorModel, f: f64) -> Result<f64, PhysicsError> {
+    let force = |m: &ActuatorModel, th: f64| force_at_rest(m, th, f);
     let a = model.actuator;
     let mut th = f / a.k_theta_r + a.theta_0;
     for _ in 0..50 {

@@ -34,7 +34,7 @@
 //!   quadratic damping 30 N·s²/m² in surge and sway, 1 N·m·s/rad (≈ 16 % of critical)
 //!   and 0.2 N·m·s² in yaw.
 
-use crate::actuator::{ActuatorModel, DrumState};
+use crate::actuator::ActuatorModel;
 use crate::cable_winch::{solve_shaft_for_force, Winch};
 use crate::error::{finite, non_negative, positive, PhysicsError};
 use crate::geometry::{CableGeometry, Motion, Pose};
@@ -398,20 +398,7 @@ impl MooredPlatform {
                 });
             }
             // at rest with θw = 0 the winch holds f when θ̃ gives f in the static model
-            let still = |m: &ActuatorModel, theta_s: f64| {
-                m.force(
-                    0.0,
-                    &DrumState {
-                        theta_spring: theta_s,
-                        theta_w: 0.0,
-                        theta_w_dot: 0.0,
-                    },
-                    0.0,
-                    f,
-                    0.0,
-                )
-            };
-            let shaft = solve_shaft_for_force(&lw.actuator, f, still)?;
+            let shaft = solve_shaft_for_force(&lw.actuator, f)?;
             built.push(Winch::new(
                 lw.actuator,
                 dt,

@@ -2,8 +2,8 @@
 //! pulled from below by Actuator 1 (the force-controlled winch) and, in Configuration
 //! 2, by Actuator 2, which drives the motion by tracking a shaft angle trajectory.
 
-use crate::actuator::{ActuatorModel, ActuatorParams, DrumState};
-use crate::cable_winch::{solve_shaft_for_force, Winch};
+use crate::actuator::{ActuatorModel, ActuatorParams};
+use crate::cable_winch::{force_at_rest, solve_shaft_for_force, Winch};
 use crate::effects::{CoulombFriction, DrumInertia, Effects, ViscousDamping};
 use crate::error::{non_negative, positive, PhysicsError};
 use dsp::Rng;
@@ -139,22 +139,9 @@ impl MassSpringRig {
             Winch::new(model, dt, theta_s, f, params.cable_length, params.cable_ea)
         };
         // Actuator 1 at rest with θw = 0 holds f1 when θ̃ gives f1 in the static model.
-        let still = |m: &ActuatorModel, theta_s: f64| {
-            m.force(
-                0.0,
-                &DrumState {
-                    theta_spring: theta_s,
-                    theta_w: 0.0,
-                    theta_w_dot: 0.0,
-                },
-                0.0,
-                f1,
-                0.0,
-            )
-        };
-        let theta_c1 = solve_shaft_for_force(&actuator1, f1, still)?;
+        let theta_c1 = solve_shaft_for_force(&actuator1, f1)?;
         let f2 = if params.configuration == Configuration::Driven {
-            still(&actuator2, theta_c2)
+            force_at_rest(&actuator2, theta_c2, f1)
         } else {
             0.0
         };

@@ -157,6 +157,40 @@ pub struct Run {
     pub held_cycles: u64,
 }
 
+/// The time grid of a run, checked the same way for every world: the physics step
+/// [s], physics steps per DAQ sample, and physics steps per control cycle.
+pub(crate) fn grid(
+    duration: f64,
+    physics_rate: f64,
+    daq_rate: f64,
+    td: f64,
+) -> Result<(f64, usize, usize), SimError> {
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(timing("duration", duration, "must be finite and > 0"));
+    }
+    if !(physics_rate.is_finite() && physics_rate > 0.0) {
+        return Err(timing(
+            "physics_rate",
+            physics_rate,
+            "must be finite and > 0",
+        ));
+    }
+    let dt = 1.0 / physics_rate;
+    let sub = ratio(physics_rate, daq_rate).ok_or_else(|| {
+        timing(
+            "physics_rate",
+            physics_rate,
+            "must be a whole multiple of the DAQ rate",
+        )
+    })?;
+    let cyc =
+        ratio(td, dt).ok_or_else(|| timing("td", td, "must be a whole number of physics steps"))?;
+    if cyc % sub != 0 {
+        return Err(timing("td", td, "must be a whole number of DAQ samples"));
+    }
+    Ok((dt, sub, cyc))
+}
+
 pub(crate) fn timing(name: &'static str, value: f64, reason: &'static str) -> SimError {
     SimError::Timing {
         name,
@@ -274,29 +308,7 @@ impl Plant {
         s.sensors.validate()?;
         s.ee.validate()?;
         s.force.validate()?;
-        if !(s.duration.is_finite() && s.duration > 0.0) {
-            return Err(timing("duration", s.duration, "must be finite and > 0"));
-        }
-        if !(s.physics_rate.is_finite() && s.physics_rate > 0.0) {
-            return Err(timing(
-                "physics_rate",
-                s.physics_rate,
-                "must be finite and > 0",
-            ));
-        }
-        let dt = 1.0 / s.physics_rate;
-        let sub = ratio(s.physics_rate, s.sensors.daq_rate).ok_or_else(|| {
-            timing(
-                "physics_rate",
-                s.physics_rate,
-                "must be a whole multiple of the DAQ rate",
-            )
-        })?;
-        let cyc = ratio(s.td, dt)
-            .ok_or_else(|| timing("td", s.td, "must be a whole number of physics steps"))?;
-        if cyc % sub != 0 {
-            return Err(timing("td", s.td, "must be a whole number of DAQ samples"));
-        }
+        let (dt, sub, cyc) = grid(s.duration, s.physics_rate, s.sensors.daq_rate, s.td)?;
         if s.log_every == 0 {
             return Err(timing("log_every", 0.0, "must be >= 1"));
         }

@@ -5,7 +5,7 @@
 //! load cell and quantised encoders per winch, a command queue per winch with
 //! τ_cc = T_d, and a motion-capture reading of the body at each DAQ sample.
 
-use crate::closed_loop::{ratio, timing, SimError};
+use crate::closed_loop::{grid, SimError};
 use crate::World;
 use control::SensorSample;
 use physics::{
@@ -169,29 +169,7 @@ impl LabPlant {
     /// `initial_tension`, `sensors.*`, `motion_capture.*`, or the key within a winch).
     pub fn new(s: &LabScenario) -> Result<LabPlant, SimError> {
         s.sensors.validate()?;
-        if !(s.duration.is_finite() && s.duration > 0.0) {
-            return Err(timing("duration", s.duration, "must be finite and > 0"));
-        }
-        if !(s.physics_rate.is_finite() && s.physics_rate > 0.0) {
-            return Err(timing(
-                "physics_rate",
-                s.physics_rate,
-                "must be finite and > 0",
-            ));
-        }
-        let dt = 1.0 / s.physics_rate;
-        let sub = ratio(s.physics_rate, s.sensors.daq_rate).ok_or_else(|| {
-            timing(
-                "physics_rate",
-                s.physics_rate,
-                "must be a whole multiple of the DAQ rate",
-            )
-        })?;
-        let cyc = ratio(s.td, dt)
-            .ok_or_else(|| timing("td", s.td, "must be a whole number of physics steps"))?;
-        if cyc % sub != 0 {
-            return Err(timing("td", s.td, "must be a whole number of DAQ samples"));
-        }
+        let (dt, sub, cyc) = grid(s.duration, s.physics_rate, s.sensors.daq_rate, s.td)?;
         if let Some(m) = &s.motion_capture {
             m.validate()?;
         }
