@@ -283,15 +283,28 @@ fn an_estimator_is_hot_swapped_without_a_missed_estimate() {
 #[test]
 fn a_hot_swap_in_lockstep_changes_no_command() {
     let sb = Sandbox::new("sup_swap_ls");
+    let plain_cfg = deployment(
+        &sb,
+        "plain.toml",
+        &[("duration_s = 30.0", "duration_s = 60.0")],
+    );
+    // the same run, paced so that the swap happens while it runs (unpaced, the
+    // lockstep run can be over before the new generation is up)
     let cfg = deployment(
         &sb,
         "d.toml",
-        &[("duration_s = 30.0", "duration_s = 120.0")],
+        &[
+            ("duration_s = 30.0", "duration_s = 60.0"),
+            (
+                "lockstep_timeout_ms = 10000",
+                "lockstep_timeout_ms = 10000\nlockstep_pace = 10.0",
+            ),
+        ],
     );
     let (plain, swapped) = (sb.path("plain.wlog"), sb.path("swapped.wlog"));
     let out = sb.winch(&[
         "up",
-        cfg.to_str().unwrap(),
+        plain_cfg.to_str().unwrap(),
         "--record",
         plain.to_str().unwrap(),
     ]);
@@ -385,4 +398,60 @@ fn ctrl_c_stops_everything_and_leaves_nothing_behind() {
     // the log is readable to its last frame
     assert!(record::runlog::read(&log).unwrap().span().is_some());
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
+
+/// The CPUs a process may run on, from `/proc/PID/status` (`Cpus_allowed_list`).
+fn cpus_allowed(pid: u32) -> String {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    text.lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .map(|v| v.trim().to_string())
+        .unwrap_or_default()
+}
+
+#[test]
+fn a_lockstep_run_keeps_its_processes_on_one_cpu_and_a_list_moves_one() {
+    let sb = Sandbox::new("sup_cpus");
+    let cfg = deployment(
+        &sb,
+        "d.toml",
+        &[
+            ("duration_s = 30.0", "duration_s = 20.0"),
+            (
+                "lockstep_timeout_ms = 10000",
+                "lockstep_timeout_ms = 10000\nlockstep_pace = 5.0",
+            ),
+            (
+                "[servo_driver]",
+                "[supervisor.cpus]\nlogger = [0]\n\n[servo_driver]",
+            ),
+        ],
+    );
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--record", log.to_str().unwrap()]);
+    let s = sb
+        .wait_status(Duration::from_secs(20), |s| {
+            s.processes.len() == 7 && s.processes.iter().all(|p| p.state == ProcState::Running)
+        })
+        .expect("every process running");
+    let placed: Vec<(String, String)> = s
+        .processes
+        .iter()
+        .map(|p| (p.label.clone(), cpus_allowed(p.pid)))
+        .collect();
+    let chain: Vec<&str> = placed
+        .iter()
+        .filter(|(l, _)| l != "logger")
+        .map(|(_, c)| c.as_str())
+        .collect();
+    // one CPU, the same for every process but the one with its own list
+    assert!(chain.iter().all(|c| *c == chain[0]), "{placed:?}");
+    assert!(chain[0].parse::<usize>().is_ok(), "{placed:?}");
+    let logger = placed
+        .iter()
+        .find(|(l, _)| l == "logger")
+        .map(|(_, c)| c.as_str());
+    assert_eq!(logger, Some("0"), "{placed:?}");
+    let (ok, out) = finish(child);
+    assert!(ok, "{out}");
 }

@@ -368,13 +368,14 @@ pub struct Plan {
 #[type_name("winch::Swap.v1")]
 #[repr(C)]
 pub struct SwapMsg {
-    /// Cycle: of the state handed over (`STATE_READY`).
+    /// Cycle: of the state handed over (`STATE_READY`), or the first the new
+    /// generation publishes in step with the inputs (`CAUGHT_UP`).
     pub stamp: u64,
     /// The generation handing over.
     pub from_generation: u64,
     /// The generation taking over.
     pub to_generation: u64,
-    /// [`SwapMsg::REQUEST`] or [`SwapMsg::STATE_READY`].
+    /// [`SwapMsg::REQUEST`], [`SwapMsg::STATE_READY`] or [`SwapMsg::CAUGHT_UP`].
     pub kind: u8,
     /// Padding.
     pub _pad: [u8; 7],
@@ -385,6 +386,9 @@ impl SwapMsg {
     pub const REQUEST: u8 = 1;
     /// The old generation wrote its state after cycle `stamp`.
     pub const STATE_READY: u8 = 2;
+    /// The new generation has worked through its backlog: it publishes cycle
+    /// `stamp` on as the inputs come, and the old one stops publishing there.
+    pub const CAUGHT_UP: u8 = 3;
 }
 
 /// The logger's progress (`log/ack`): every cycle up to `stamp` is written.

@@ -124,7 +124,7 @@ pub struct BusWaker(Rc<Sub<CanFrameMsg>>);
 
 impl BusWaker {
     /// The listener, to attach to a WaitSet.
-    pub fn listener(&self) -> &Listener<ipc::Service> {
+    pub fn listener(&self) -> Result<&Listener<ipc::Service>, String> {
         self.0.listener()
     }
 }

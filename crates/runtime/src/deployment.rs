@@ -80,6 +80,10 @@ pub struct DeploymentSection {
     /// miss and goes on [ms].
     #[serde(default = "default_lockstep_timeout_ms")]
     pub lockstep_timeout_ms: u64,
+    /// Lockstep: at most this many simulated seconds per wall second (to watch a run
+    /// with `winch top`, or to hot-swap during it); absent, as fast as it goes.
+    #[serde(default)]
+    pub lockstep_pace: Option<f64>,
 }
 
 fn default_lockstep_timeout_ms() -> u64 {
@@ -331,6 +335,14 @@ impl Deployment {
                 "deployment.rate_hz",
                 format!("{} must be > 0", s.rate_hz),
             ));
+        }
+        if let Some(p) = s.lockstep_pace {
+            if !(p.is_finite() && p > 0.0) {
+                return Err(bad(
+                    "deployment.lockstep_pace",
+                    format!("{p} must be > 0 (times real time)"),
+                ));
+            }
         }
         if !(s.duration_s.is_finite() && s.duration_s > 0.0) {
             return Err(bad(

@@ -3,6 +3,7 @@
 //! with wake-up events, a wait on several inputs, heartbeats, shutdown on
 //! SIGINT/SIGTERM, and tracing. A service is a thin `main` over these.
 
+pub mod affinity;
 pub mod can;
 pub mod clock;
 pub mod deployment;
@@ -13,7 +14,7 @@ pub mod supervision;
 pub use deployment::{BusChoice, Deployment, DeploymentError, DriveLink, Mode};
 pub use inbox::Inbox;
 use msgs::topic as msgs_topic;
-pub use ports::{Inputs, Pub, Sub};
+pub use ports::{Armed, Inputs, Pub, Sub};
 
 use iceoryx2::prelude::*;
 use msgs::{Heartbeat, ServiceKind, Tick};
@@ -250,12 +251,18 @@ impl Service {
     }
 
     /// Waits on `inputs` up to `timeout`, then says it is alive.
-    pub fn wait(&mut self, inputs: &Inputs, timeout: std::time::Duration) -> Result<(), Fatal> {
+    pub fn wait(&mut self, inputs: &Armed, timeout: std::time::Duration) -> Result<(), Fatal> {
         let r = inputs
             .wait(timeout)
             .map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())));
         self.alive();
         r
+    }
+
+    /// Sleeps `d` (a service that polls instead of waiting), then says it is alive.
+    pub fn pause(&mut self, d: std::time::Duration) {
+        std::thread::sleep(d);
+        self.alive();
     }
 
     /// Marks cycle `k` handled (its output sent): records its lateness in realtime,

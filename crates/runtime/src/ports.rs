@@ -8,6 +8,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use std::cell::OnceCell;
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
@@ -22,6 +23,10 @@ pub const BUFFER: usize = 512;
 pub const MAX_PORTS: usize = 16;
 /// Most nodes per service.
 pub const MAX_NODES: usize = 64;
+/// The largest event id of a topic's event: only the default id 0 is sent. A
+/// listener's wake-up scans every id (iceoryx2's default is 255), so fewer is
+/// cheaper.
+const EVENT_ID_MAX: usize = 0;
 
 /// Ports of the deployment-wide topics every process touches: the master's clock
 /// (every process reads it for its lateness) and the heartbeats (every process
@@ -31,7 +36,7 @@ pub const MAX_SHARED_PORTS: usize = 64;
 /// Most (publishers, subscribers) and the subscriber buffer of a topic.
 fn limits(topic: &str) -> (usize, usize, usize) {
     match topic {
-        crate::msgs_topic::TICK => (MAX_PORTS, MAX_SHARED_PORTS, 64),
+        crate::msgs_topic::TICK => (MAX_PORTS, MAX_SHARED_PORTS, BUFFER),
         crate::msgs_topic::HEARTBEAT => (MAX_SHARED_PORTS, MAX_PORTS, BUFFER),
         _ => (MAX_PORTS, MAX_PORTS, BUFFER),
     }
@@ -56,15 +61,13 @@ fn retry<T, E: Debug>(what: &str, mut f: impl FnMut() -> Result<T, E>) -> Result
     }
 }
 
-fn event_service(
-    node: &Node<ipc::Service>,
-    topic: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
+fn event_service(node: &Node<ipc::Service>, topic: &str) -> Result<EventFactory, String> {
     let name = service_name(topic)?;
     retry(&format!("cannot open event service `{topic}`"), || {
         let (publishers, subscribers, _) = limits(topic);
         node.service_builder(&name)
             .event()
+            .event_id_max_value(EVENT_ID_MAX)
             .max_notifiers(publishers)
             .max_listeners(subscribers)
             .max_nodes(MAX_NODES)
@@ -143,41 +146,54 @@ impl<T: Payload> Pub<T> {
     }
 }
 
-/// A subscriber on a topic and its wake-up listener.
+/// A subscriber on a topic, and the listener it wakes on once it is waited on.
+///
+/// The listener is made only when [`Sub::listener`] is first called (to arm an
+/// [`Inputs`] wait): a subscriber that is only polled has none, so its publisher
+/// does not signal it and its receive costs no system call.
 pub struct Sub<T: Payload> {
     subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    events: EventFactory,
+    listener: OnceCell<Listener<ipc::Service>>,
     topic: String,
 }
+
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 
 impl<T: Payload> Sub<T> {
     /// Opens (or creates) the topic and its event.
     pub fn new(node: &Node<ipc::Service>, topic: &str) -> Result<Self, String> {
         let ps = pubsub_service::<T>(node, topic)?;
-        let ev = event_service(node, topic)?;
+        let events = event_service(node, topic)?;
         let subscriber = ps
             .subscriber_builder()
             .create()
             .map_err(|e| format!("cannot subscribe to `{topic}`: {e:?}"))?;
-        let listener = ev
-            .listener_builder()
-            .create()
-            .map_err(|e| format!("cannot listen on `{topic}`: {e:?}"))?;
         Ok(Sub {
             subscriber,
-            listener,
+            events,
+            listener: OnceCell::new(),
             topic: topic.to_string(),
         })
     }
 
-    /// The listener, to attach to a [`WaitSet`].
-    pub fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
+    /// The listener that wakes on this topic's samples, to arm an [`Inputs`] wait
+    /// (made on the first call).
+    pub fn listener(&self) -> Result<&Listener<ipc::Service>, String> {
+        if let Some(l) = self.listener.get() {
+            return Ok(l);
+        }
+        let l = self
+            .events
+            .listener_builder()
+            .create()
+            .map_err(|e| format!("cannot listen on `{}`: {e:?}", self.topic))?;
+        Ok(self.listener.get_or_init(|| l))
     }
 
-    /// Takes the next sample, if any (consuming pending wake-ups first).
+    /// Takes the next sample, if any (shared memory only: the wait that woke on it
+    /// has consumed its wake-up).
     pub fn receive(&self) -> Result<Option<T>, String> {
-        let _ = self.listener.try_wait(|_| {});
         match self.subscriber.receive() {
             Ok(Some(s)) => Ok(Some(*s.payload())),
             Ok(None) => Ok(None),
@@ -191,9 +207,21 @@ impl<T: Payload> Sub<T> {
     }
 }
 
-/// A wait on several subscribers' listeners at once.
+/// What a service waits on: a wait set, armed with listeners by [`Inputs::arm`].
 pub struct Inputs {
     waitset: WaitSet<ipc::Service>,
+}
+
+/// An [`Inputs`] armed with listeners: [`Armed::wait`] blocks until one fires and
+/// consumes the wake-ups of those that fired, so a wake-up left unread never makes
+/// the next wait return at once (a spin), and a sample that arrives after the wait
+/// still wakes the next one. Receive from the subscribers after the wait.
+pub struct Armed<'a> {
+    waitset: &'a WaitSet<ipc::Service>,
+    attached: Vec<(
+        WaitSetGuard<'a, 'a, ipc::Service>,
+        &'a Listener<ipc::Service>,
+    )>,
 }
 
 impl Inputs {
@@ -206,15 +234,43 @@ impl Inputs {
         Ok(Inputs { waitset })
     }
 
-    /// The wait set, to attach listeners to (keep the guards alive while waiting).
-    pub fn waitset(&self) -> &WaitSet<ipc::Service> {
-        &self.waitset
+    /// Arms the wait with `listeners` (each a [`Sub::listener`] or a bus waker's).
+    pub fn arm<'a>(
+        &'a self,
+        listeners: impl IntoIterator<Item = Result<&'a Listener<ipc::Service>, String>>,
+    ) -> Result<Armed<'a>, String> {
+        let mut attached = Vec::new();
+        for l in listeners {
+            let l = l?;
+            let guard = self
+                .waitset
+                .attach_notification(l)
+                .map_err(|e| format!("cannot wait on a listener: {e:?}"))?;
+            attached.push((guard, l));
+        }
+        Ok(Armed {
+            waitset: &self.waitset,
+            attached,
+        })
     }
+}
 
-    /// Blocks until any attached listener fires or `timeout` passes.
+impl Armed<'_> {
+    /// Blocks until any listener fires or `timeout` passes, and consumes the
+    /// wake-ups of the listeners that fired.
     pub fn wait(&self, timeout: Duration) -> Result<(), String> {
         self.waitset
-            .wait_and_process_once_with_timeout(|_| CallbackProgression::Stop, timeout)
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    for (guard, listener) in &self.attached {
+                        if id.has_event_from(guard) {
+                            let _ = listener.try_wait(|_| {});
+                        }
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
             .map(|_| ())
             .map_err(|e| format!("wait failed: {e:?}"))
     }

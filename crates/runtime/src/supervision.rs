@@ -11,6 +11,15 @@
 //! [supervisor.services.fake-hardware]
 //! restart = "never"
 //! ```
+//!
+//! and where the processes run (CPU affinity):
+//!
+//! ```toml
+//! [supervisor]
+//! placement = "auto"        # auto | one-cpu | free
+//! [supervisor.cpus]
+//! logger = [1]              # a service's own CPUs, by binary name
+//! ```
 
 use msgs::ServiceKind;
 use serde::{Deserialize, Serialize};
@@ -117,7 +126,33 @@ pub struct SupervisorSection {
     /// Per service, keyed by binary name (`logger`, `winch-controller`, …).
     #[serde(default)]
     pub services: BTreeMap<String, PolicyPatch>,
+    /// Where the processes without CPUs of their own run.
+    #[serde(default)]
+    pub placement: Placement,
+    /// Per service binary name: the CPUs it may run on (sched_setaffinity).
+    #[serde(default)]
+    pub cpus: BTreeMap<String, Vec<usize>>,
 }
+
+/// Where a deployment's processes run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Placement {
+    /// Lockstep: `one-cpu`; realtime: `free`.
+    #[default]
+    Auto,
+    /// Every process on one CPU the supervisor picks. A lockstep cycle is a chain
+    /// of processes that run one after the other, and on a VM waking a process on
+    /// another CPU costs tens of µs (an inter-processor interrupt) where a switch
+    /// on the same CPU costs a few: a lockstep run on one CPU is faster, and
+    /// parallel runs spread over the CPUs.
+    OneCpu,
+    /// Wherever the scheduler puts them.
+    Free,
+}
+
+/// The most CPUs a CPU list may name (the size of the kernel's `cpu_set_t`).
+pub const MAX_CPUS: usize = 1024;
 
 impl SupervisorSection {
     /// Checks names and values; the error names the key.
@@ -146,20 +181,44 @@ impl SupervisorSection {
                 return Err((key, "timeouts must be > 0".into()));
             }
         }
-        for name in self.services.keys() {
+        let services = self.services.keys().map(|k| ("services", k));
+        for (table, name) in services.chain(self.cpus.keys().map(|k| ("cpus", k))) {
             if !ServiceKind::ALL
                 .iter()
                 .any(|k| k.binary() == name && *k != ServiceKind::Supervisor)
             {
                 return Err((
-                    format!("supervisor.services.{name}"),
+                    format!("supervisor.{table}.{name}"),
                     "is not a service of the stack (fake-hardware, sensor-acq, estimator, \
                      winch-controller, servo-driver, logger, outer-loop)"
                         .into(),
                 ));
             }
         }
+        for (name, cpus) in &self.cpus {
+            if cpus.is_empty() {
+                return Err((format!("supervisor.cpus.{name}"), "lists no CPU".into()));
+            }
+            if let Some(c) = cpus.iter().find(|c| **c >= MAX_CPUS) {
+                return Err((
+                    format!("supervisor.cpus.{name}"),
+                    format!("CPU {c} is out of range (0 to {})", MAX_CPUS - 1),
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The CPUs a service runs on (`None`: wherever the scheduler puts it), given the
+    /// run's mode and the CPU the supervisor picked for `one-cpu` placement.
+    pub fn cpus(&self, kind: ServiceKind, lockstep: bool, picked: usize) -> Option<Vec<usize>> {
+        if let Some(c) = self.cpus.get(kind.binary()) {
+            return Some(c.clone());
+        }
+        match (self.placement, lockstep) {
+            (Placement::OneCpu, _) | (Placement::Auto, true) => Some(vec![picked]),
+            (Placement::Free, _) | (Placement::Auto, false) => None,
+        }
     }
 
     /// The policy of one service. Unless its own entry says otherwise, fake-hardware
@@ -421,6 +480,32 @@ restart = "on-failure"
         assert!(
             toml::from_str::<SupervisorSection>("default = { restart = \"sometimes\" }").is_err()
         );
+    }
+
+    #[test]
+    fn placement_puts_lockstep_on_one_cpu_and_lists_win() {
+        let auto = section("");
+        assert_eq!(auto.placement, Placement::Auto);
+        assert_eq!(auto.cpus(ServiceKind::Estimator, true, 1), Some(vec![1]));
+        assert_eq!(auto.cpus(ServiceKind::Estimator, false, 1), None);
+        let s = section("placement = \"free\"\n[cpus]\nlogger = [0, 1]\n");
+        s.check().unwrap();
+        assert_eq!(s.cpus(ServiceKind::FakeHardware, true, 1), None);
+        assert_eq!(s.cpus(ServiceKind::Logger, false, 1), Some(vec![0, 1]));
+        let one = section("placement = \"one-cpu\"");
+        assert_eq!(one.cpus(ServiceKind::Logger, false, 0), Some(vec![0]));
+        assert_eq!(
+            section("[cpus]\nlogger = []").check().unwrap_err().0,
+            "supervisor.cpus.logger"
+        );
+        assert_eq!(
+            section("[cpus]\nloger = [0]").check().unwrap_err().0,
+            "supervisor.cpus.loger"
+        );
+        let e = section("[cpus]\nlogger = [4096]").check().unwrap_err();
+        assert_eq!(e.0, "supervisor.cpus.logger");
+        assert!(e.1.contains("4096"), "{}", e.1);
+        assert!(toml::from_str::<SupervisorSection>("placement = \"spread\"").is_err());
     }
 
     #[test]

@@ -80,6 +80,35 @@ pub struct Scenario {
     pub log_every: usize,
 }
 
+/// The start times of a run's control cycles, bit for bit as the plant's clock gives
+/// them ([`Plant::time`] at the cycle's start): a process that knows the scenario can
+/// tell when a cycle starts before the master's tick of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CycleTimes {
+    dt: f64,
+    cyc: usize,
+}
+
+impl CycleTimes {
+    /// When cycle `k` starts [s].
+    pub fn start(&self, k: u64) -> f64 {
+        (k as usize * self.cyc) as f64 * self.dt
+    }
+}
+
+impl Scenario {
+    /// The start times of this scenario's control cycles.
+    pub fn cycle_times(&self) -> Result<CycleTimes, SimError> {
+        let (dt, _, cyc) = grid(
+            self.duration,
+            self.physics_rate,
+            self.sensors.daq_rate,
+            self.td,
+        )?;
+        Ok(CycleTimes { dt, cyc })
+    }
+}
+
 /// The DAQ log: what a lab records at the DAQ rate, plus the simulator's truth.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DaqLog {
@@ -561,6 +590,21 @@ mod tests {
         assert_eq!(a, b);
         let c = run(&fast(ControllerKind::Eq21, 6)).unwrap();
         assert_ne!(a.daq.f, c.daq.f);
+    }
+
+    #[test]
+    fn cycle_times_are_the_plants_clock_bit_for_bit() {
+        let s = fast(ControllerKind::Eq21, 1);
+        let times = s.cycle_times().unwrap();
+        let mut p = Plant::new(&s).unwrap();
+        let mut k = 0;
+        while !p.finished() {
+            assert_eq!(p.cycle(), k);
+            assert_eq!(times.start(k).to_bits(), p.time().to_bits(), "cycle {k}");
+            p.advance();
+            k += 1;
+        }
+        assert!(k > 1000);
     }
 
     #[test]

@@ -8,6 +8,8 @@ pub mod lab;
 pub mod paper;
 pub mod world;
 
-pub use closed_loop::{run, CycleLog, DaqLog, Event, Plant, Run, Scenario, SimError, Truth};
+pub use closed_loop::{
+    run, CycleLog, CycleTimes, DaqLog, Event, Plant, Run, Scenario, SimError, Truth,
+};
 pub use lab::{LabPlant, LabScenario, MotionCapture};
 pub use world::World;

@@ -9,9 +9,13 @@
 //! Hot swap (`--generation G+1 --takeover`): the new process asks generation G for
 //! its state; G writes it after its next cycle k (a snapshot file) and says so; the
 //! new one restores it and computes cycle k+1 on, from the inputs it has buffered
-//! meanwhile, so its estimates equal G's to the bit. G keeps publishing until the
-//! controller uses the new generation, then exits. With no answer within
-//! [`HANDOVER_WAIT`], the new one starts cold from the samples it has.
+//! meanwhile, so its estimates equal G's to the bit. Once it has worked through that
+//! backlog it says from which cycle on it keeps up (`CAUGHT_UP`); G publishes up to
+//! that cycle, so the controller, which takes the higher generation, then has only
+//! the new one's estimates (in lockstep the switch cannot hang on which process the
+//! scheduler runs first). G exits when a command used the new generation, and
+//! publishes again if the new one falls silent for [`HANDOVER_WAIT`]. With no answer
+//! within [`HANDOVER_WAIT`], the new one starts cold from the samples it has.
 
 use msgs::{topic, EstimateMsg, ForceCmd, Plan, Sensor, ServiceKind, ServoCmd, SwapMsg};
 use runtime::{Fatal, Inbox, Inputs, Mode, Service};
@@ -52,18 +56,20 @@ fn run() -> Result<(), Fatal> {
     let cmds = svc.subscriber::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
     let replay = svc.args.replay;
     let out = svc.publisher::<EstimateMsg>(&topic::winch(i, topic::ESTIMATE))?;
-    let inputs = Inputs::new().map_err(|e| err(e.to_string()))?;
-    let ws = inputs.waitset();
-    let _g = [
-        sensors.listener(),
-        forces.listener(),
-        plans.listener(),
-        swap_rx.listener(),
-    ]
-    .into_iter()
-    .map(|l| ws.attach_notification(l))
-    .collect::<Result<Vec<_>, _>>()
-    .map_err(|e| err(format!("cannot wait on inputs: {e:?}")))?;
+    // two waits: for anything, and (lockstep) for the sensor sample when the cycle's
+    // target force is in already, so that targets sent ahead do not wake it
+    let (any_inputs, sample_inputs) = (Inputs::new().map_err(err)?, Inputs::new().map_err(err)?);
+    let any = any_inputs
+        .arm([
+            sensors.listener(),
+            forces.listener(),
+            plans.listener(),
+            swap_rx.listener(),
+        ])
+        .map_err(err)?;
+    let sample = sample_inputs
+        .arm([sensors.listener(), plans.listener(), swap_rx.listener()])
+        .map_err(err)?;
     let mut s_box = Inbox::new(256);
     let mut f_box = Inbox::new(256);
     let mut p_box = Inbox::new(64);
@@ -73,9 +79,18 @@ fn run() -> Result<(), Fatal> {
     let mut handover = Handover::None;
     let mut waiting_since = (svc.args.takeover && generation > 1).then(Instant::now);
     let mut asked_at: Option<Instant> = None;
+    // the new generation: whether it said it keeps up; the old one: from which cycle
+    // the new one publishes, and since when
+    let mut announced = !(svc.args.takeover && generation > 1);
+    let mut quiet_from: Option<(u64, Instant)> = None;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && !done {
-        svc.wait(&inputs, Duration::from_millis(100))?;
+        let lacks_only_the_sample = mode == Mode::Lockstep
+            && !replay
+            && f_box.get(next).is_some()
+            && s_box.get(next).is_none();
+        let inputs = if lacks_only_the_sample { &sample } else { &any };
+        svc.wait(inputs, Duration::from_millis(100))?;
         while let Some(s) = sensors.receive().map_err(err)? {
             s_box.push(s);
         }
@@ -91,6 +106,9 @@ fn run() -> Result<(), Fatal> {
                     if m.from_generation == generation && handover == Handover::None =>
                 {
                     handover = Handover::Asked(m.to_generation);
+                }
+                SwapMsg::CAUGHT_UP if m.from_generation == generation => {
+                    quiet_from = Some((m.stamp, Instant::now()));
                 }
                 SwapMsg::STATE_READY
                     if m.to_generation == generation && waiting_since.is_some() =>
@@ -145,6 +163,13 @@ fn run() -> Result<(), Fatal> {
             tracing::info!("winch {i}: generation {generation} handed over; exiting");
             return Ok(());
         }
+        if quiet_from.is_some_and(|(_, since)| since.elapsed() > HANDOVER_WAIT) {
+            tracing::warn!(
+                "winch {i}: generation {} went silent after it caught up; generation {generation} carries on",
+                generation + 1
+            );
+            quiet_from = None;
+        }
         if replay {
             // the recorded estimate of cycle k names what it consumed
             while let Some(p) = p_box.first_from(next) {
@@ -177,8 +202,10 @@ fn run() -> Result<(), Fatal> {
                 (None, Mode::Lockstep) => break,
             };
             let e = estimator.step(&s.sample(), f.f_c_at_sample);
-            out.send(&EstimateMsg::new(k, s.stamp, f.stamp, generation, &e))
-                .map_err(err)?;
+            if quiet_from.is_none_or(|(q, _)| k < q) {
+                out.send(&EstimateMsg::new(k, s.stamp, f.stamp, generation, &e))
+                    .map_err(err)?;
+            }
             next = k + 1;
             done = k >= last_cycle;
             svc.done(k, 0);
@@ -204,6 +231,26 @@ fn run() -> Result<(), Fatal> {
                 handover = Handover::Written(to);
             }
         }
+        if !announced && s_box.first_from(next).is_none() {
+            // a new generation through its backlog: from `next` on it keeps up
+            swap_tx
+                .send(&SwapMsg {
+                    stamp: next,
+                    from_generation: generation - 1,
+                    to_generation: generation,
+                    kind: SwapMsg::CAUGHT_UP,
+                    _pad: [0; 7],
+                })
+                .map_err(err)?;
+            tracing::info!("winch {i}: generation {generation} keeps up from cycle {next}");
+            announced = true;
+        }
+    }
+    if done && handover != Handover::None {
+        tracing::warn!(
+            "winch {i}: the run ended before generation {} took over",
+            generation + 1
+        );
     }
     Ok(())
 }

@@ -18,8 +18,10 @@ use runtime::clock::now_ns;
 use runtime::{Fatal, Inputs, Mode, Service};
 use std::time::Duration;
 
-/// How far (cycles) the logger may fall behind in lockstep before the master waits.
-const LOG_WINDOW: u64 = 64;
+/// How far (cycles) the logger may fall behind in lockstep before the master waits:
+/// well within the subscribers' buffers (`runtime::ports::BUFFER`), and more than the
+/// fastest lockstep run makes between two of the logger's polls.
+const LOG_WINDOW: u64 = 256;
 /// How long the drives may take to be brought up before cycle 0 [ns].
 const POWER_ON_NS: u64 = 30_000_000_000;
 
@@ -53,20 +55,23 @@ fn run() -> Result<(), Fatal> {
     let acks = svc.subscriber::<LogAck>(topic::LOG_ACK)?;
     let mut drives = Drives::open(&svc, &dep, n)?;
     let wakers = drives.wakers();
-    let inputs = Inputs::new().map_err(|e| err(e.to_string()))?;
-    let ws = inputs.waitset();
-    let _guards = bus_tx
-        .iter()
-        .map(|b| b.listener())
-        .chain([acks.listener()])
-        .chain(wakers.iter().map(|w| w.listener()))
-        .map(|l| ws.attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| err(format!("cannot wait on the bus: {e:?}")))?;
+    // two waits: for the drives' commands, and (rarely) for the logger's progress,
+    // so that the logger's acknowledgements do not wake the master every cycle
+    let (bus_inputs, log_inputs) = (Inputs::new().map_err(err)?, Inputs::new().map_err(err)?);
+    let bus_wait = bus_inputs
+        .arm(
+            bus_tx
+                .iter()
+                .map(|b| b.listener())
+                .chain(wakers.iter().map(|w| w.listener())),
+        )
+        .map_err(err)?;
+    let log_wait = log_inputs.arm([acks.listener()]).map_err(err)?;
     let wait_for_log = svc.args.log.is_some();
     let mode = dep.deployment.mode;
     let td_ns = dep.td() * 1e9;
     let lockstep_timeout_ns = dep.deployment.lockstep_timeout_ms * 1_000_000;
+    let pace = dep.deployment.lockstep_pace;
     let total = world.total_cycles();
     let epoch = now_ns();
     let due = |k: u64| epoch + (k as f64 * td_ns) as u64;
@@ -97,7 +102,7 @@ fn run() -> Result<(), Fatal> {
                     drives.not_enabled()
                 )));
             }
-            svc.wait(&inputs, Duration::from_millis(1))?;
+            svc.wait(&bus_wait, Duration::from_millis(1))?;
         }
     }
 
@@ -175,7 +180,7 @@ fn run() -> Result<(), Fatal> {
                 break;
             }
             let left = Duration::from_nanos(deadline - now).min(Duration::from_millis(50));
-            svc.wait(&inputs, left)?;
+            svc.wait(&bus_wait, left)?;
         }
         let mut missed_any = false;
         for i in 0..n {
@@ -216,14 +221,20 @@ fn run() -> Result<(), Fatal> {
                 if behind < LOG_WINDOW || now_ns() >= wait_until || svc.stopping() {
                     break;
                 }
-                svc.wait(&inputs, Duration::from_millis(20))?;
+                svc.wait(&log_wait, Duration::from_millis(20))?;
             }
         }
         world.advance();
         svc.done(k, misses);
-        if mode == Mode::Realtime {
+        // realtime: the next cycle is due on the clock; a paced lockstep run goes no
+        // faster than its pace
+        let next = match (mode, pace) {
+            (Mode::Realtime, _) => Some(due(k + 1)),
+            (Mode::Lockstep, Some(p)) => Some(epoch + ((k + 1) as f64 * td_ns / p) as u64),
+            (Mode::Lockstep, None) => None,
+        };
+        if let Some(next) = next {
             let now = now_ns();
-            let next = due(k + 1);
             if next > now {
                 std::thread::sleep(Duration::from_nanos(next - now));
             }
@@ -238,7 +249,7 @@ fn run() -> Result<(), Fatal> {
             while let Some(a) = acks.receive().map_err(err)? {
                 logged = Some(logged.map_or(a.stamp, |l| l.max(a.stamp)));
             }
-            svc.wait(&inputs, Duration::from_millis(20))?;
+            svc.wait(&log_wait, Duration::from_millis(20))?;
         }
     }
     if misses > 0 {

@@ -1,16 +1,23 @@
 //! logger: subscribes to every topic and writes the run log. A cycle is written, in
 //! a fixed order (topic, then winch), once its truth record is in: the master sends
-//! that last, after every other message of the cycle was sent. Nobody else depends on
-//! the logger but the lockstep master, which lets it fall behind a bounded window.
+//! that last, after every other message of the cycle was sent; the logger reads the
+//! truth records first, then the rest. Nobody else depends on the logger but the
+//! lockstep master, which lets it fall behind a bounded window; it polls every few
+//! milliseconds rather than being woken.
 
 use msgs::{
     topic, DriveState, EstimateMsg, ForceCmd, LogAck, LogEntry, Sensor, ServiceKind, ServoCmd,
     Tick, TruthMsg,
 };
 use record::{LogHeader, LogWriter, ServiceVersion};
-use runtime::{Fatal, Inputs, Mode, Service};
+use runtime::{Fatal, Mode, Service};
 use std::collections::BTreeMap;
 use std::time::Duration;
+
+/// How often the logger takes in what was published. The subscribers' buffers
+/// (`runtime::ports::BUFFER` samples) and the master's window (it lets the logger fall
+/// this far behind in lockstep) hold several polls' worth of the fastest lockstep run.
+const POLL: Duration = Duration::from_millis(5);
 
 fn main() -> std::process::ExitCode {
     runtime::main_of(run)
@@ -71,16 +78,6 @@ fn run() -> Result<(), Fatal> {
         .map(|i| svc.subscriber::<TruthMsg>(&w(topic::TRUTH, i)))
         .collect::<Result<_, _>>()?;
     let ack = svc.publisher::<LogAck>(topic::LOG_ACK)?;
-    let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
-    let ws = inputs.waitset();
-    // wake on the truth records only: each is the last message of its cycle, sent
-    // after all the others, so nothing is missed and the logger wakes once a cycle
-    let listeners: Vec<_> = truths.iter().map(|t| t.listener()).collect();
-    let _g = listeners
-        .into_iter()
-        .map(|l| ws.attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Fatal(format!("{name}: cannot wait on topics: {e:?}")))?;
 
     let mut pending: BTreeMap<(u64, u8, u8), LogEntry> = BTreeMap::new();
     let mut truth_seen: Vec<Option<u64>> = vec![None; n];
@@ -88,7 +85,9 @@ fn run() -> Result<(), Fatal> {
     let mut written: Option<u64> = None;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && written.is_none_or(|w| w < last_cycle) {
-        svc.wait(&inputs, Duration::from_millis(100))?;
+        // the logger polls: nobody waits for it to be woken, and a wake-up for every
+        // message (or cycle) would cost the processes that do
+        svc.pause(POLL);
         let err = |e: String| Fatal(format!("{name}: {e}"));
         // truth first: every other message of a cycle with truth was sent before it;
         // a cycle is complete when every winch's truth of it is here

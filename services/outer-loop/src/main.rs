@@ -5,6 +5,10 @@
 //! that into cable tensions within [f_min, f_max], smoothed and rate limited; an
 //! infeasible w_ref is reported with what was applied instead.
 //!
+//! A trajectory's targets go out [`LEAD`] cycles ahead of the master's tick: each
+//! cycle's target is then in well before its sensor sample, and the estimator, which
+//! needs both, wakes once a cycle.
+//!
 //! Consumption rule (platform): cycle k's tensions use the motion of cycle k
 //! (lockstep: waits for it); in realtime a motion older than the cycle before is
 //! stale and the tensions are held. `f_c_at_sample` of cycle k is the target of
@@ -13,6 +17,9 @@
 use msgs::{topic, ForceCmd, MotionMsg, ServiceKind, Tick};
 use runtime::{Fatal, Inbox, Inputs, Mode, Service};
 use std::time::Duration;
+
+/// How many cycles ahead of the tick a trajectory's targets are published.
+const LEAD: u64 = 2;
 
 fn main() -> std::process::ExitCode {
     runtime::main_of(run)
@@ -47,11 +54,9 @@ fn run() -> Result<(), Fatal> {
     };
     let mut held: Vec<Option<f64>> = vec![None; sensors.len()];
     let inputs = Inputs::new().map_err(|e| err(e.to_string()))?;
-    let _g = std::iter::once(ticks.listener())
-        .chain(motion.as_ref().map(|m| m.listener()))
-        .map(|l| inputs.waitset().attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| err(format!("cannot wait on the clock: {e:?}")))?;
+    let inputs = inputs
+        .arm(std::iter::once(ticks.listener()).chain(motion.as_ref().map(|m| m.listener())))
+        .map_err(err)?;
     let mut t_box: Inbox<Tick> = Inbox::new(64);
     let mut m_box: Inbox<MotionMsg> = Inbox::new(64);
     let mut last_m: Option<MotionMsg> = None;
@@ -60,6 +65,10 @@ fn run() -> Result<(), Fatal> {
         None => Vec::new(),
     };
     let mut infeasible_since: Option<u64> = None;
+    // the trajectory's: the cycle times, the last cycle whose target went out
+    let times = scen.cycle_times().map_err(|e| err(e.to_string()))?;
+    let last_cycle = dep.total_cycles().saturating_sub(1);
+    let mut published: Option<u64> = None;
     let mut next = 0u64;
     let mut last = false;
     svc.beat(msgs::NO_STAMP, 0);
@@ -96,15 +105,25 @@ fn run() -> Result<(), Fatal> {
             }
             match platform.as_mut() {
                 None => {
-                    for o in &out {
-                        // the command of cycle k takes effect at its end; the sample
-                        // of cycle k shows the target at its start
-                        o.send(&ForceCmd {
-                            stamp: k,
-                            f_c: scen.force.value(t.t + td),
-                            f_c_at_sample: scen.force.value(t.t),
-                        })
-                        .map_err(err)?;
+                    // a trajectory: the targets up to LEAD cycles ahead, so that each
+                    // cycle's target is in well before its sample
+                    let first = match published {
+                        Some(p) if p >= k => p + 1,
+                        _ => k,
+                    };
+                    for j in first..=(k + LEAD).min(last_cycle) {
+                        let t_j = times.start(j);
+                        for o in &out {
+                            // the command of cycle j takes effect at its end; the
+                            // sample of cycle j shows the target at its start
+                            o.send(&ForceCmd {
+                                stamp: j,
+                                f_c: scen.force.value(t_j + td),
+                                f_c_at_sample: scen.force.value(t_j),
+                            })
+                            .map_err(err)?;
+                        }
+                        published = Some(j);
                     }
                 }
                 Some(ol) => {

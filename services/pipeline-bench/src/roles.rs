@@ -284,10 +284,7 @@ where
             let input = Sub::<I>::new(&node, tin)?;
             let output = Pub::<O>::new(&node, tout)?;
             let inputs = Inputs::new()?;
-            let guard = inputs
-                .waitset()
-                .attach_notification(input.listener())
-                .map_err(|e| format!("cannot wait on `{tin}`: {e:?}"))?;
+            let inputs = inputs.arm([input.listener()])?;
             say("ready\n");
             let mut seen = 0u64;
             let mut last = Instant::now();
@@ -305,9 +302,9 @@ where
                     return Err(format!("no input on `{tin}` for {IDLE:?} (cycle {seen})"));
                 }
             }
-            drop(guard);
             work.done();
             await_eof();
+            drop(inputs);
             drop((input, output, node));
             Ok(())
         }
@@ -364,10 +361,7 @@ fn sensor_acq(a: &RoleArgs, total: u64) -> Result<(), String> {
             let out = Pub::<SampleMsg>::new(&node, topic::SAMPLE)?;
             let acks = Sub::<AckMsg>::new(&node, topic::ACK)?;
             let inputs = Inputs::new()?;
-            let guard = inputs
-                .waitset()
-                .attach_notification(acks.listener())
-                .map_err(|e| format!("cannot wait on `{}`: {e:?}", topic::ACK))?;
+            let inputs = inputs.arm([acks.listener()])?;
             say("ready\n");
             await_go()?;
             for k in 0..total {
@@ -386,9 +380,9 @@ fn sensor_acq(a: &RoleArgs, total: u64) -> Result<(), String> {
                     }
                 }
             }
-            drop(guard);
             say(&format!("done {missed}\n"));
             await_eof();
+            drop(inputs);
             drop((out, acks, node));
             Ok(())
         }

@@ -50,13 +50,13 @@ fn run() -> Result<(), Fatal> {
         false => None,
     };
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
-    let _guards = daq
-        .iter()
-        .map(|d| d.listener())
-        .chain(mocap.as_ref().map(|(m, _)| m.listener()))
-        .map(|l| inputs.waitset().attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Fatal(format!("{name}: cannot wait on the DAQ: {e:?}")))?;
+    let inputs = inputs
+        .arm(
+            daq.iter()
+                .map(|d| d.listener())
+                .chain(mocap.as_ref().map(|(m, _)| m.listener())),
+        )
+        .map_err(|e| Fatal(format!("{name}: {e}")))?;
     let mut last_motion: Option<u64> = None;
     let mut last: Vec<Option<u64>> = vec![None; n];
     svc.beat(msgs::NO_STAMP, 0);

@@ -30,7 +30,7 @@ use control::{DriveMode, SafetyConfig, Watchdog};
 use msgs::{topic, BusLoadMsg, DriveState, Sensor, ServoCmd, NO_STAMP};
 use runtime::can::{open_bus, CanPort};
 use runtime::clock::now_ns;
-use runtime::{Fatal, Inputs, Mode, Pub, Service, Sub};
+use runtime::{Armed, Fatal, Inputs, Mode, Pub, Service, Sub};
 use std::time::Duration;
 
 /// How long the first bring-up may wait for the drive (fake-hardware starts after
@@ -174,7 +174,7 @@ struct Seen {
 
 struct Driver<'a> {
     svc: Service,
-    inputs: &'a Inputs,
+    inputs: Armed<'a>,
     cmds: &'a Sub<ServoCmd>,
     sensors: &'a Sub<Sensor>,
     state: Pub<DriveState>,
@@ -225,16 +225,11 @@ pub fn run(svc: Service, spec: BusSpec, node: u8, winches: Vec<usize>) -> Result
     let state = svc.publisher::<DriveState>(&topic::winch(i, topic::SERVO_STATE))?;
     let load = svc.publisher::<BusLoadMsg>(&topic::winch(i, topic::BUS_LOAD))?;
     let inputs = Inputs::new().map_err(&fail)?;
-    let ws = inputs.waitset();
     let mut listeners = vec![cmds.listener(), sensors.listener()];
     if let Some(w) = &waker {
         listeners.push(w.listener());
     }
-    let _guards = listeners
-        .into_iter()
-        .map(|l| ws.attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| fail(format!("cannot wait on inputs: {e:?}")))?;
+    let inputs = inputs.arm(listeners).map_err(&fail)?;
 
     let cycle_us = ((td * 1e6).round() as u32).max(1);
     let mut cfg = AxisConfig::new(node_id, scale, cycle_us);
@@ -257,7 +252,7 @@ pub fn run(svc: Service, spec: BusSpec, node: u8, winches: Vec<usize>) -> Result
     let mode = dep.deployment.mode;
     let offline = dep.scenario().estimator.offline;
     let mut driver = Driver {
-        inputs: &inputs,
+        inputs,
         cmds: &cmds,
         sensors: &sensors,
         state,
@@ -317,7 +312,7 @@ impl Driver<'_> {
             } else {
                 Duration::from_millis(100)
             };
-            self.svc.wait(self.inputs, timeout)?;
+            self.svc.wait(&self.inputs, timeout)?;
             let mut samples = Vec::new();
             while let Some(s) = self.sensors.receive().map_err(|e| self.fail(e))? {
                 samples.push(s);
@@ -505,7 +500,7 @@ impl Driver<'_> {
                 return Ok(());
             }
             let left = Duration::from_nanos(until - now).min(Duration::from_millis(1));
-            self.svc.wait(self.inputs, left)?;
+            self.svc.wait(&self.inputs, left)?;
             self.link.drain()?;
         }
         self.seen.gate_late = false;
@@ -660,7 +655,7 @@ impl Driver<'_> {
                 continue;
             }
             let left = Duration::from_nanos((patience - since).clamp(200_000, td_ns.max(200_000)));
-            self.svc.wait(self.inputs, left)?;
+            self.svc.wait(&self.inputs, left)?;
         }
         // the controlword walk's last RPDO carried the actual position, which the
         // drive latched on entering operation enabled: the axis's first enabled RPDO

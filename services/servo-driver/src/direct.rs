@@ -34,12 +34,15 @@ pub fn run(mut svc: Service) -> Result<(), Fatal> {
     let bus = svc.publisher::<DriveCmd>(&topic::winch(i, topic::BUS_TX))?;
     let state = svc.publisher::<DriveState>(&topic::winch(i, topic::SERVO_STATE))?;
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
-    let ws = inputs.waitset();
-    let _g = [cmds.listener(), feedback.listener()]
-        .into_iter()
-        .map(|l| ws.attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Fatal(format!("{name}: cannot wait on inputs: {e:?}")))?;
+    // in realtime the drive's state starts the watchdog's cycle; in lockstep it came
+    // before the command and is taken with it (a wake-up less per cycle)
+    let wakers = match mode {
+        Mode::Realtime => vec![cmds.listener(), feedback.listener()],
+        Mode::Lockstep => vec![cmds.listener()],
+    };
+    let inputs = inputs
+        .arm(wakers)
+        .map_err(|e| Fatal(format!("{name}: {e}")))?;
     let mut done = false;
     let mut limited = 0u64;
     let mut last_cmd: Option<u64> = None;

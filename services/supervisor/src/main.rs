@@ -54,6 +54,8 @@ struct Proc {
     binary: Option<PathBuf>,
     /// The next start takes over from the running generation (hot swap).
     takeover: bool,
+    /// The CPUs it runs on (`None`: wherever the scheduler puts it).
+    cpus: Option<Vec<usize>>,
 }
 
 /// A generation on its way out after a hot swap.
@@ -131,7 +133,11 @@ fn spawn(dir: &Path, p: &mut Proc) -> Result<(), Fatal> {
     if std::mem::take(&mut p.takeover) {
         args.push("--takeover".to_string());
     }
-    let child = Command::new(exe)
+    let mut cmd = Command::new(exe);
+    if let Some(cpus) = &p.cpus {
+        runtime::affinity::pin(&mut cmd, cpus);
+    }
+    let child = cmd
         .args(&args)
         .stdin(Stdio::null())
         .stdout(Stdio::inherit())
@@ -291,6 +297,14 @@ fn run() -> Result<(), Fatal> {
     let beats = Sub::<Heartbeat>::new(&node, topic::HEARTBEAT).map_err(Fatal)?;
     let config = args.config.display().to_string();
     let log = args.log.as_ref().map(|p| p.display().to_string());
+    // where each process runs
+    let allowed = runtime::affinity::allowed().map_err(|e| Fatal(format!("supervisor: {e}")))?;
+    let picked = runtime::affinity::pick(&allowed, std::process::id()).unwrap_or(0);
+    for (name, cpus) in &dep.supervisor.cpus {
+        runtime::affinity::check(&format!("{config}: supervisor.cpus.{name}"), cpus, &allowed)
+            .map_err(|e| Fatal(format!("supervisor: {e}")))?;
+    }
+    let lockstep = dep.deployment.mode == runtime::Mode::Lockstep;
     let mut procs = Vec::new();
     let base = |kind: ServiceKind, winch: Option<usize>, extra: Vec<String>| {
         let mut a = vec!["--config".to_string(), config.clone()];
@@ -313,6 +327,7 @@ fn run() -> Result<(), Fatal> {
             generation: 1,
             binary: None,
             takeover: false,
+            cpus: dep.supervisor.cpus(kind, lockstep, picked),
         }
     };
     if let Some(l) = &log {

@@ -40,7 +40,6 @@ fn run() -> Result<(), Fatal> {
     let replay = svc.args.replay;
     let out = svc.publisher::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
-    let ws = inputs.waitset();
     // what can complete a cycle: in lockstep the estimate always comes last (it
     // needs the sensor sample and the force command), in realtime the sensor sample
     // starts the estimate wait
@@ -49,11 +48,15 @@ fn run() -> Result<(), Fatal> {
         (Mode::Lockstep, false) => vec![estimates.listener()],
         (Mode::Realtime, false) => vec![sensors.listener(), estimates.listener()],
     };
-    let _g = wakers
-        .into_iter()
-        .map(|l| ws.attach_notification(l))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Fatal(format!("{name}: cannot wait on inputs: {e:?}")))?;
+    let inputs = inputs
+        .arm(wakers)
+        .map_err(|e| Fatal(format!("{name}: {e}")))?;
+    // realtime: look again within the cycle (the stale-estimate rule); lockstep:
+    // nothing happens until the estimate
+    let timeout = match mode {
+        Mode::Realtime => Duration::from_secs_f64(td * 0.2).min(Duration::from_millis(100)),
+        Mode::Lockstep => Duration::from_millis(100),
+    };
     let (mut s_box, mut f_box, mut e_box) = (Inbox::new(64), Inbox::new(64), Inbox::new(64));
     let mut p_box = Inbox::new(64);
     let mut next: u64 = 0;
@@ -68,10 +71,7 @@ fn run() -> Result<(), Fatal> {
     let mut generation = 0u64;
     svc.beat(NO_STAMP, 0);
     while !svc.stopping() && !done {
-        svc.wait(
-            &inputs,
-            Duration::from_secs_f64(td * 0.2).min(Duration::from_millis(100)),
-        )?;
+        svc.wait(&inputs, timeout)?;
         let err = |e: String| Fatal(format!("{name}: {e}"));
         while let Some(m) = sensors.receive().map_err(err)? {
             s_box.push(m);

@@ -184,21 +184,7 @@ fn replay(
         std::thread::sleep(Duration::from_millis(2));
     }
     let inputs = Inputs::new()?;
-    let mut guards = vec![];
-    for p in &ports {
-        guards.push(
-            inputs
-                .waitset()
-                .attach_notification(p.5.listener())
-                .map_err(|e| format!("{e:?}"))?,
-        );
-        guards.push(
-            inputs
-                .waitset()
-                .attach_notification(p.6.listener())
-                .map_err(|e| format!("{e:?}"))?,
-        );
-    }
+    let inputs = inputs.arm(ports.iter().flat_map(|p| [p.5.listener(), p.6.listener()]))?;
     let mut compared = 0;
     let mut cycles = 0;
     for (w, sensor_pub, force_pub, est_plan, ctl_plan, est_sub, cmd_sub) in &ports {
@@ -272,7 +258,6 @@ fn replay(
             cycles += 1;
         }
     }
-    drop(guards);
     Ok((cycles, compared))
 }
 

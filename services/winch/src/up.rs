@@ -126,9 +126,10 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
     }
     let summary = logfile::summarize(&record)?;
     println!(
-        "{name}: {} mode, {:.1} s simulated in {wall:.1} s wall",
+        "{name}: {} mode, {:.1} s simulated in {wall:.2} s wall ({:.1}× real time, start-up and shut-down included)",
         dep.deployment.mode.as_str(),
-        summary.duration_s
+        summary.duration_s,
+        summary.duration_s / wall.max(1e-9)
     );
     for w in &summary.winches {
         println!(
