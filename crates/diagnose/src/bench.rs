@@ -130,7 +130,16 @@ pub struct Calibration {
     rms_winding: f64,
     rms_tilde_late: f64,
     rms_ws: f64,
+    rms_angle2: f64,
+    rms_stribeck: f64,
     duration: f64,
+}
+
+/// The Stribeck speed of concealed Stribeck friction [rad/s] (between grid columns).
+pub const STRIBECK_V_ST: f64 = 0.2;
+
+fn angle2_dir() -> (f64, f64) {
+    (0.6, -0.8)
 }
 
 /// Measures the calibration on a null run.
@@ -162,6 +171,13 @@ pub fn calibrate(duration: f64) -> Calibration {
         rms_winding: rms_of(&|i| d.true_f[i] * d.theta_w[i] / a.r0),
         rms_tilde_late: rms_of(&|i| if i >= late { tilde[i] } else { 0.0 }),
         rms_ws: dsp::rms(&ws[1..n - 1]),
+        rms_angle2: {
+            let (s2, c2) = angle2_dir();
+            rms_of(&|i| s2 * (2.0 * d.theta_w[i]).sin() + c2 * (2.0 * d.theta_w[i]).cos())
+        },
+        rms_stribeck: rms_of(&|i| {
+            crate::stage::stribeck_shape(d.true_theta_w_dot[i], STRIBECK_V_ST)
+        }),
         duration,
     }
 }
@@ -237,6 +253,20 @@ pub fn conceal(e: &mut Effects, id: EffectId, size: f64, at_fraction: f64, c: &C
                 tau: a.tau_cs + amp / (a.k_theta_r * c.rms_ws),
             })
         }
+        EffectId::StribeckFriction => {
+            e.stribeck_friction = Some(StribeckFriction {
+                c_st: amp / c.rms_stribeck,
+                v_st: STRIBECK_V_ST,
+            })
+        }
+        EffectId::SecondHarmonicMoment => {
+            let (s2, c2) = angle2_dir();
+            let g = amp / c.rms_angle2;
+            e.second_harmonic_moment = Some(SecondHarmonicMoment {
+                b2_sin: g * s2,
+                b2_cos: g * c2,
+            })
+        }
     }
 }
 
@@ -262,6 +292,28 @@ pub fn make_recording(case: &Case, seed: u64, c: &Calibration) -> (Recording, Ac
     }
     let r = sim::run(&s).expect("bench scenarios run");
     (Recording::from_daq(&r.daq), s.actuator)
+}
+
+/// A run as the stack exports it (`winch export`): one row per control cycle at the
+/// cycle start, with the command at the servo input from then on (the one computed in
+/// the cycle before, held since) and the DAQ sample the cycle read.
+pub fn per_cycle_recording(s: &Scenario, run: &sim::Run) -> Recording {
+    let c = &run.cycles;
+    let mut r = Recording::default();
+    for k in 0..c.t.len() {
+        let sample = c.sample[k];
+        r.t.push(c.t[k]);
+        r.theta_c.push(if k == 0 {
+            sample.theta_s
+        } else {
+            c.theta_c[k - 1]
+        });
+        r.theta_s.push(sample.theta_s);
+        r.theta_w.push(sample.theta_w);
+        r.f.push(sample.f);
+        r.f_c.push(s.force.value(c.t[k]));
+    }
+    r
 }
 
 /// The outcome of one run.
@@ -301,6 +353,14 @@ pub fn param_error(id: EffectId, truth: &ActuatorModel, d: &Diagnosis) -> Option
         EffectId::SpringOffsetChange => rel(get("theta_0"), tp[0].1, a.theta_0)
             .max((get("at") - tp[1].1).abs() / tp[1].1.max(1e-9)),
         EffectId::ServoDelay => rel(get("tau"), tp[0].1, a.tau_cs),
+        EffectId::SecondHarmonicMoment => {
+            let (ts, tc) = (tp[0].1, tp[1].1);
+            let (es, ec) = (get("b2_sin"), get("b2_cos"));
+            ((es - ts).powi(2) + (ec - tc).powi(2)).sqrt() / (ts * ts + tc * tc).sqrt()
+        }
+        EffectId::StribeckFriction => {
+            rel(get("c_st"), tp[0].1, 0.0).max(rel(get("v_st"), tp[1].1, 0.0))
+        }
         _ => rel(get(tp[0].0), tp[0].1, 0.0),
     })
     .map(|e| if e.is_finite() { e } else { f64::INFINITY })
@@ -372,6 +432,11 @@ pub fn cases(cfg: &BenchConfig) -> Vec<Case> {
             (EffectId::SpringNonlinearity, EffectId::StiffnessChange),
             (EffectId::AngleDependentMoment, EffectId::WindingRadius),
             (EffectId::DrumInertia, EffectId::ViscousDamping),
+            (
+                EffectId::SecondHarmonicMoment,
+                EffectId::AngleDependentMoment,
+            ),
+            (EffectId::StribeckFriction, EffectId::ViscousDamping),
         ] {
             v.push(Case {
                 variant: Variant::Confounded,

@@ -42,6 +42,57 @@ impl SensorChain {
         crate::stage::delay_samples(x, self.group_delay() / dt)
     }
 
+    /// Whether at sample interval `dt` the filter is applied as its group delay (the
+    /// rate does not resolve it) rather than run sample by sample.
+    pub fn is_delay(&self, dt: f64) -> bool {
+        self.aa_order > 0 && self.aa_cutoff >= 0.45 / dt
+    }
+
+    /// The filter's unit step response `s` after the step.
+    pub fn step_response(&self, s: f64) -> f64 {
+        if self.aa_order == 0 || s <= 0.0 {
+            return if s < 0.0 { 0.0 } else { 1.0 };
+        }
+        let fs = 400.0 * self.aa_cutoff;
+        let Ok(mut f) = dsp::Butterworth::lowpass(self.aa_order, self.aa_cutoff, fs) else {
+            return 1.0;
+        };
+        f.reset_to(0.0);
+        let k = (s * fs).round().max(1.0) as usize;
+        let mut y = 0.0;
+        for _ in 0..k {
+            y = f.process(1.0);
+        }
+        y
+    }
+
+    /// The load cell filter on a model force `f_raw` whose shaft part `gain·θs` is the
+    /// drive's held staircase (one row per control cycle): the smooth rest through the
+    /// filter's group delay, the staircase as the filter's step response `since` after
+    /// the latest step (earlier steps have settled). Other recordings: [`Self::apply`].
+    pub fn apply_held(
+        &self,
+        f_raw: &[f64],
+        shaft: &[f64],
+        gain: &[f64],
+        since: Option<f64>,
+        dt: f64,
+    ) -> Vec<f64> {
+        let Some(since) = since.filter(|_| self.is_delay(dt) && !f_raw.is_empty()) else {
+            return self.apply(f_raw, dt);
+        };
+        let smooth: Vec<f64> = (0..f_raw.len())
+            .map(|i| f_raw[i] - gain[i] * shaft[i])
+            .collect();
+        let over = self.step_response(since) - 1.0;
+        let mut out = self.apply(&smooth, dt);
+        for i in 0..out.len() {
+            let step = if i > 0 { shaft[i] - shaft[i - 1] } else { 0.0 };
+            out[i] += gain[i] * (shaft[i] + over * step);
+        }
+        out
+    }
+
     /// Low-frequency group delay of the filter [s].
     pub fn group_delay(&self) -> f64 {
         if self.aa_order == 0 {
@@ -214,5 +265,23 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("actuator.k_theta_r"), "{e}");
+        let e = ModelFile::parse(
+            &format!("{ISSUE_FORM}[effects.stribeck_friction]\nc_st = 0.01\nv_st = -0.1\n"),
+            "m.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("m.toml: ") && e.contains("effects.stribeck_friction.v_st"),
+            "{e}"
+        );
+        let m = ModelFile::parse(
+            &format!(
+                "{ISSUE_FORM}[effects.second_harmonic_moment]\nb2_sin = 0.01\nb2_cos = -0.02\n"
+            ),
+            "m.toml",
+        )
+        .unwrap();
+        assert_eq!(m.effects.second_harmonic_moment.unwrap().b2_cos, -0.02);
     }
 }

@@ -81,6 +81,7 @@ pub fn write(d: &Diagnosis, model: &ModelFile, dir: &Path) -> std::io::Result<()
         "{} rows over {:.1} s. Force residual RMS: **{:.5} N** with the given model, **{:.5} N** with the corrected model (re-simulated). Servo stage θc→θs residual RMS: {:.3e} rad → {:.3e} rad.\n",
         d.rows, d.duration, d.rms_before, d.rms_after, d.servo_rms_before, d.servo_rms_after
     );
+    let _ = writeln!(md, "The command column was read as: {}.\n", d.servo_hold);
     let _ = writeln!(md, "## Named effects\n");
     if d.effects.is_empty() {
         let _ = writeln!(

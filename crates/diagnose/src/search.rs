@@ -150,6 +150,8 @@ pub struct Diagnosis {
     /// Fitted sub-sample timing of the sampled shaft angle against the force [s]
     /// (a nuisance of sampling a staircase; `null` when not separable from damping).
     pub shaft_timing: Option<f64>,
+    /// How the recording's `θc` was read as the drive's held command.
+    pub servo_hold: String,
     /// One paragraph.
     pub summary: String,
     /// The corrected model (the `--write-model` content).
@@ -178,6 +180,8 @@ pub struct Series {
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Kind {
     Linear(&'static [usize]),
+    /// One of several columns (a profiled nonlinear parameter on a grid).
+    Choice(&'static [usize]),
     Gated(usize, usize),
     Backlash,
 }
@@ -198,6 +202,11 @@ fn candidates() -> Vec<(EffectId, Kind)> {
         // gate 0 would be the load cell bias exactly: offset changes start later
         (EffectId::SpringOffsetChange, Kind::Gated(col::OFFSET, 1)),
         (EffectId::Backlash, Kind::Backlash),
+        (
+            EffectId::SecondHarmonicMoment,
+            Kind::Linear(&[col::SIN2, col::COS2]),
+        ),
+        (EffectId::StribeckFriction, Kind::Choice(&col::STRIBECK)),
     ]
 }
 
@@ -220,9 +229,30 @@ struct Ctx<'a> {
     nuisance: Vec<Term>,
     /// Cosine of the shaft timing and viscous damping columns.
     skew_cos: f64,
+    /// A refined Stribeck speed whose column is in the `z` slot: the speed, its `zrows`
+    /// index and the column.
+    stribeck_refined: Option<f64>,
+    stribeck_slot: Option<usize>,
+    stribeck_col: Vec<f64>,
+    /// The grid column the refined Stribeck term came from.
+    stribeck_grid_var: usize,
 }
 
 impl Ctx<'_> {
+    /// `placed` with a refined Stribeck term back on its grid column (to free the `z`
+    /// slot for a backlash).
+    fn unrefined(&self, placed: &[Placed]) -> Vec<Placed> {
+        let mut v = placed.to_vec();
+        for p in v.iter_mut() {
+            for t in p.regs.iter_mut() {
+                if t.var == col::Z {
+                    t.var = self.stribeck_grid_var;
+                }
+            }
+        }
+        v
+    }
+
     fn grams(&self, b: Option<usize>) -> std::borrow::Cow<'_, SegmentGrams> {
         match b {
             None => std::borrow::Cow::Borrowed(&self.base),
@@ -239,6 +269,9 @@ impl Ctx<'_> {
             if let Some(k) = p.backlash {
                 b = Some(k);
                 d.target.push((Term::plain(col::Z), -1.0));
+            }
+            if p.regs.iter().any(|t| t.var == col::Z) {
+                b = self.stribeck_slot.or(b);
             }
         }
         (d, b)
@@ -269,6 +302,13 @@ impl Ctx<'_> {
             flip: flip.cloned(),
         };
         let s = self.base.len();
+        let freed;
+        let placed = if kind == Kind::Backlash {
+            freed = self.unrefined(placed);
+            &freed[..]
+        } else {
+            placed
+        };
         let eval = |p: Placed| {
             let mut all = placed.to_vec();
             all.push(p.clone());
@@ -291,6 +331,20 @@ impl Ctx<'_> {
                 regs: vars.iter().map(|&v| mk(v, 0)).collect(),
                 backlash: None,
             }),
+            Kind::Choice(vars) => {
+                let mut b = None;
+                for &v in vars {
+                    b = best(
+                        b,
+                        eval(Placed {
+                            id,
+                            regs: vec![mk(v, 0)],
+                            backlash: None,
+                        }),
+                    );
+                }
+                b
+            }
             Kind::Gated(var, min_gate) => {
                 // gates must leave a fifth of the record on each side (none for gate 0)
                 let lo = min_gate.max(if min_gate == 0 { 0 } else { s / 5 });
@@ -336,6 +390,115 @@ impl Ctx<'_> {
             }
         }
     }
+}
+
+/// Re-profiles a placed backlash width over the grid with every other placed term
+/// (the widths and, say, a friction can trade off while terms are added one by one).
+/// Returns whether it moved.
+fn reprofile_backlash(ctx: &Ctx, placed: &mut [Placed]) -> bool {
+    let Some(pi) = placed.iter().position(|p| p.backlash.is_some()) else {
+        return false;
+    };
+    let cur = placed[pi].backlash;
+    let mut best = (ctx.sse(placed), cur);
+    for k in 0..ctx.bgrid.len() {
+        placed[pi].backlash = Some(k);
+        let e = ctx.sse(placed);
+        if e < best.0 {
+            best = (e, Some(k));
+        }
+    }
+    placed[pi].backlash = best.1;
+    best.1 != cur
+}
+
+/// Refines an accepted Stribeck speed between its grid neighbours (a log scan, then a
+/// parabola in log v); its column takes the `z` slot. Returns whether it moved.
+#[allow(clippy::too_many_arguments)]
+fn refine_stribeck(
+    ctx: &mut Ctx,
+    placed: &mut [Placed],
+    rec: &Recording,
+    am: &physics::ActuatorModel,
+    sig: &Signals,
+    cols: &[Vec<f64>],
+    bounds: &[usize],
+) -> bool {
+    let Some(pi) = placed
+        .iter()
+        .position(|p| p.id == EffectId::StribeckFriction)
+    else {
+        return false;
+    };
+    let grid = stage::STRIBECK_SPEEDS;
+    if placed.iter().any(|p| p.backlash.is_some()) {
+        return false;
+    }
+    let var = placed[pi].regs[0].var;
+    // on its grid column: between the neighbours; refined already: around its speed
+    let (k, lo, hi) = match col::STRIBECK.iter().position(|&c| c == var) {
+        Some(k) => (
+            k,
+            if k > 0 { grid[k - 1] } else { grid[0] / 3.0 },
+            if k + 1 < grid.len() {
+                grid[k + 1]
+            } else {
+                grid[k] * 3.0
+            },
+        ),
+        None => {
+            let Some(v) = ctx.stribeck_refined else {
+                return false;
+            };
+            let k = col::STRIBECK
+                .iter()
+                .position(|&c| c == ctx.stribeck_grid_var)
+                .unwrap_or(0);
+            (k, v / 2.0, v * 2.0)
+        }
+    };
+    let mut q = placed.to_vec();
+    q[pi].regs[0] = Term::plain(col::Z);
+    let (d, _) = ctx.design(&q);
+    let eval = |ctx: &Ctx, v: f64| {
+        let z = stage::stribeck_column(rec, am, sig, v);
+        let rows = stage::z_rows(cols, &sig.resid, &z, bounds);
+        let e = fit::sse(&ctx.base.with_z_rows(&rows), &d).unwrap_or(f64::INFINITY);
+        (e, rows, z)
+    };
+    const STEPS: usize = 12;
+    let vs: Vec<f64> = (0..=STEPS)
+        .map(|j| lo * (hi / lo).powf(j as f64 / STEPS as f64))
+        .collect();
+    let es: Vec<f64> = vs.iter().map(|&v| eval(ctx, v).0).collect();
+    let j = (0..vs.len())
+        .min_by(|&a, &b| es[a].total_cmp(&es[b]))
+        .unwrap_or(0);
+    let mut v = vs[j];
+    if j > 0 && j + 1 < vs.len() {
+        let den = es[j - 1] - 2.0 * es[j] + es[j + 1];
+        if den > 0.0 {
+            let off = (0.5 * (es[j - 1] - es[j + 1]) / den).clamp(-0.5, 0.5);
+            v *= (hi / lo).powf(off / STEPS as f64);
+        }
+    }
+    let (e, rows, z) = eval(ctx, v);
+    let (e, rows, z, v) = if e <= es[j] {
+        (e, rows, z, v)
+    } else {
+        let (e, rows, z) = eval(ctx, vs[j]);
+        (e, rows, z, vs[j])
+    };
+    if e >= ctx.sse(placed) {
+        return false;
+    }
+    ctx.zrows.push(rows);
+    ctx.stribeck_slot = Some(ctx.zrows.len() - 1);
+    ctx.stribeck_refined = Some(v);
+    ctx.stribeck_grid_var = col::STRIBECK[k];
+    ctx.stribeck_col = z;
+    placed[pi].regs[0] = Term::plain(col::Z);
+    true
 }
 
 /// Backlash widths profiled [rad].
@@ -407,6 +570,10 @@ pub fn diagnose(
         rec,
         nuisance,
         skew_cos,
+        stribeck_refined: None,
+        stribeck_slot: None,
+        stribeck_col: Vec::new(),
+        stribeck_grid_var: col::STRIBECK[0],
     };
     let nn = ctx.nuisance.len();
     let mut rng = dsp::Rng::new(opts.seed);
@@ -524,6 +691,18 @@ pub fn diagnose(
             let new_id = p.id;
             placed.push(p);
             cur = f;
+            if new_id == EffectId::Backlash && ctx.stribeck_slot.is_some() {
+                placed = ctx.unrefined(&placed);
+                ctx.stribeck_slot = None;
+                ctx.stribeck_refined = None;
+                cur = ctx.fit(&placed).expect("accepted designs fit");
+            }
+            // the nonlinear parameters placed before, re-profiled with the new term
+            if reprofile_backlash(&ctx, &mut placed)
+                || refine_stribeck(&mut ctx, &mut placed, rec, &am, &sig, &cols, &bounds)
+            {
+                cur = ctx.fit(&placed).expect("accepted designs fit");
+            }
             // backward check: an earlier term the new one makes redundant goes
             let mut k = 0;
             while k + 1 < placed.len() {
@@ -659,7 +838,6 @@ pub fn diagnose(
         });
     }
     if let Some(tau) = servo.named {
-        let k = am.actuator.k_theta_r;
         effects.push(Finding {
             id: EffectId::ServoDelay.as_str().into(),
             params: BTreeMap::from([("tau".to_string(), tau)]),
@@ -670,13 +848,7 @@ pub fn diagnose(
             decoy_margin: servo.margin,
             windows: vec![[rec.t[0], rec.t[n - 1]]],
             state_region: "wherever the shaft moves".into(),
-            sentence: format!(
-                "The drive lags its command by {:.2} ms, not the model's {:.2} ms: the servo stage θc→θs residual falls by {:.0} % (a force error of up to {:.3} N RMS if the shaft is predicted from the command).",
-                1e3 * tau,
-                1e3 * am.servo_delay(),
-                100.0 * (1.0 - servo.rms_after / servo.rms_before),
-                k * servo.rms_term
-            ),
+            sentence: servo.sentence.clone(),
         });
     }
     let mut rejected: Vec<Rejection> = reasons
@@ -722,7 +894,7 @@ pub fn diagnose(
         // only the part of its term the named terms do not already explain can show:
         // divide by the unexplained fraction of the term (1 − R² on the design)
         let vars: Vec<usize> = match kind {
-            Kind::Linear(v) => v.to_vec(),
+            Kind::Linear(v) | Kind::Choice(v) => v.to_vec(),
             Kind::Gated(v, _) => vec![v],
             Kind::Backlash => Vec::new(),
         };
@@ -784,6 +956,7 @@ pub fn diagnose(
         flagged_windows,
         profiles,
         shaft_timing: (nn > 0).then(|| final_fit.beta[0]),
+        servo_hold: servo.hold.describe(),
         summary,
         corrected,
         series: Series {
@@ -834,6 +1007,16 @@ fn param_offsets(
         }
         EffectId::ForceSensorBias => vec![("b0", e.force_sensor_bias.map_or(0.0, |x| x.b0))],
         EffectId::SpringNonlinearity => vec![("k2", e.spring_nonlinearity.map_or(0.0, |x| x.k2))],
+        EffectId::SecondHarmonicMoment => {
+            let a = e.second_harmonic_moment.unwrap_or(SecondHarmonicMoment {
+                b2_sin: 0.0,
+                b2_cos: 0.0,
+            });
+            vec![("b2_sin", a.b2_sin), ("b2_cos", a.b2_cos)]
+        }
+        // a new Stribeck term at the profiled speed (one already in the model stays in
+        // the given model's force; the written model carries the found one)
+        EffectId::StribeckFriction => vec![("c_st", 0.0)],
         EffectId::WindingRadius => vec![("k_r", am.k_r())],
         EffectId::StiffnessChange => {
             let at = gate_time(ctx, rec, p.regs[0].gate);
@@ -844,6 +1027,14 @@ fn param_offsets(
             vec![("theta_0", am.theta_0_at(at))]
         }
         _ => Vec::new(),
+    }
+}
+
+/// The Stribeck speed of a placed Stribeck term: its grid column, or a refined one.
+fn stribeck_speed(ctx: &Ctx, t: &Term) -> f64 {
+    match col::STRIBECK.iter().position(|&c| c == t.var) {
+        Some(k) => stage::STRIBECK_SPEEDS[k],
+        None => ctx.stribeck_refined.unwrap_or(stage::STRIBECK_SPEEDS[1]),
     }
 }
 
@@ -908,6 +1099,18 @@ fn corrected_model(
                     e.backlash = Some(Backlash { b: ctx.bgrid[i] })
                 }
             }
+            EffectId::SecondHarmonicMoment => {
+                e.second_harmonic_moment = Some(SecondHarmonicMoment {
+                    b2_sin: v(0),
+                    b2_cos: v(1),
+                })
+            }
+            EffectId::StribeckFriction => {
+                e.stribeck_friction = Some(StribeckFriction {
+                    c_st: v(0),
+                    v_st: stribeck_speed(ctx, &p.regs[0]),
+                })
+            }
             EffectId::ServoDelay => {}
         }
     }
@@ -931,8 +1134,13 @@ fn contribution(
     let mut c = vec![0.0; n];
     for (t, b) in p.regs.iter().zip(beta) {
         let start = ctx.base.bounds[t.gate];
-        for i in start..n {
-            c[i] += b * cols[t.var][i];
+        let column = if t.var == col::Z {
+            &ctx.stribeck_col
+        } else {
+            &cols[t.var]
+        };
+        for i in start..n.min(column.len()) {
+            c[i] += b * column[i];
         }
     }
     c
@@ -1079,6 +1287,8 @@ struct ServoResult {
     margin: f64,
     limit: f64,
     reason: String,
+    sentence: String,
+    hold: stage::Hold,
     profile: Profile,
 }
 
@@ -1089,6 +1299,10 @@ fn servo_stage(
     bounds: &[usize],
     blocks: usize,
 ) -> ServoResult {
+    let hold = stage::Hold::detect(&rec.theta_c);
+    if hold == stage::Hold::Cycle {
+        return servo_stage_cycle(rec, am, bounds, blocks);
+    }
     let dt = rec.dt();
     let tau_m = am.servo_delay();
     let n = rec.len();
@@ -1104,7 +1318,7 @@ fn servo_stage(
         k
     };
     let total =
-        |tau: f64, stride: usize| -> Vec<f64> { stage::servo_sse(rec, tau, bounds, stride) };
+        |tau: f64, stride: usize| -> Vec<f64> { stage::servo_sse(rec, hold, tau, bounds, stride) };
     let coarse: Vec<f64> = (0..=((tmax / 2.5e-4) as usize))
         .map(|k| k as f64 * 2.5e-4)
         .collect();
@@ -1149,8 +1363,8 @@ fn servo_stage(
     let ambiguity = 0.5 * dt;
     let limit = ambiguity.max(5.0 * se) + 1e-5;
     let diff = tau_hat - tau_m;
-    let th_m = stage::servo_output(rec, tau_m);
-    let th_h = stage::servo_output(rec, tau_hat);
+    let th_m = stage::servo_output(rec, hold, tau_m);
+    let th_h = stage::servo_output(rec, hold, tau_hat);
     let term: Vec<f64> = th_m.iter().zip(&th_h).map(|(a, b)| b - a).collect();
     let mut prof_x = coarse.clone();
     let mut prof_r: Vec<f64> = cs
@@ -1176,11 +1390,134 @@ fn servo_stage(
             1e3 * limit,
             1e3 * tau_m
         ),
+        sentence: format!(
+            "The drive lags its command by {:.2} ms, not the model's {:.2} ms: the servo stage θc→θs residual falls by {:.0} % (a force error of up to {:.3} N RMS if the shaft is predicted from the command). The rows sample a held command, so where in a row interval each change happened is unknown: the delay is placed to within about half a row ({:.2} ms) either way.",
+            1e3 * tau_hat,
+            1e3 * tau_m,
+            100.0 * (1.0 - rms_after / rms_before),
+            am.actuator.k_theta_r * dsp::rms(&term),
+            1e3 * ambiguity
+        ),
+        hold,
         profile: Profile {
             id: EffectId::ServoDelay.as_str().into(),
             param: "tau [s]".into(),
             x: pr.iter().map(|p| p.0).collect(),
             rms: pr.iter().map(|p| p.1).collect(),
+        },
+    }
+}
+
+/// How long before a row time the shaft may have been sampled, in rows (a DAQ at least
+/// four times the control rate).
+const SAMPLE_AGE_ROWS: f64 = 0.25;
+
+/// The servo stage on one row per control cycle (the command held from each row time):
+/// every delay of the same whole-row lag reproduces the recording identically, so the
+/// profile is over lags. The rows show `τ + a` (`a`: how long before the row time the
+/// shaft was sampled, at most one row); the data place `τ + a` in `((m−1)·Δ, m·Δ]` for the
+/// best lag `m`, and a delay is named only when that excludes the model's.
+fn servo_stage_cycle(
+    rec: &Recording,
+    am: &physics::ActuatorModel,
+    bounds: &[usize],
+    blocks: usize,
+) -> ServoResult {
+    let hold = stage::Hold::Cycle;
+    let dt = rec.dt();
+    let tau_m = am.servo_delay();
+    let n = rec.len();
+    let span = rec.t[n - 1] - rec.t[0];
+    let tmax = (4.0 * tau_m).max(0.05).max(4.0 * dt).min(0.05 * span);
+    let m_max = stage::hold_lag(tmax, dt).max(2);
+    let lags: Vec<usize> = (0..=m_max).collect();
+    let per_seg: Vec<Vec<f64>> = par_map(&lags, |&m| {
+        stage::servo_sse(rec, hold, m as f64 * dt, bounds, 1)
+    });
+    let tot: Vec<f64> = per_seg.iter().map(|v| v.iter().sum()).collect();
+    let best = (0..lags.len())
+        .min_by(|&a, &b| tot[a].total_cmp(&tot[b]))
+        .unwrap_or(0);
+    let m_model = stage::hold_lag(tau_m, dt);
+    // the shaft is sampled up to a DAQ period before the row time, taken as at most a
+    // quarter row (a DAQ at least 4× the control rate; the paper's is 6×): the model's
+    // delay is consistent with lag m when τ_m + a ∈ ((m−1)·Δ, m·Δ] for such an a
+    let a_max = SAMPLE_AGE_ROWS * dt;
+    let consistent = |m: usize| {
+        let (lo, hi) = ((m as f64 - 1.0) * dt, m as f64 * dt);
+        tau_m + a_max > lo && tau_m <= hi
+    };
+    let m_alt = stage::hold_lag(tau_m + a_max, dt);
+    let lo = (best as f64 - 1.0).max(0.0) * dt;
+    let hi = best as f64 * dt;
+    let rms = |k: usize| (tot[k.min(lags.len() - 1)] / n as f64).sqrt();
+    let rms_before = rms(m_model).min(rms(m_alt));
+    let rms_after = rms(best);
+    // the lag must win in most time blocks too, not only in total
+    let k_c = if tot[m_model.min(m_max)] <= tot[m_alt.min(m_max)] {
+        m_model.min(m_max)
+    } else {
+        m_alt.min(m_max)
+    };
+    let s = bounds.len() - 1;
+    let wins = (0..blocks)
+        .filter(|&b| {
+            let seg = b * s / blocks..(b + 1) * s / blocks;
+            let a: f64 = per_seg[best][seg.clone()].iter().sum();
+            let c: f64 = per_seg[k_c][seg].iter().sum();
+            a < c
+        })
+        .count();
+    let named_ok = !consistent(best) && rms_after < 0.9 * rms_before && wins * 10 >= blocks * 9;
+    // the rows fix whole-row lags only: keep the model's part within a row
+    let tau_hat = (tau_m + (best as f64 - m_model as f64) * dt).clamp((lo - a_max).max(0.0), hi);
+    let th_m = stage::servo_output(rec, hold, tau_m);
+    let th_h = stage::servo_output(rec, hold, tau_hat);
+    let term: Vec<f64> = th_m.iter().zip(&th_h).map(|(a, b)| b - a).collect();
+    let prof_x: Vec<f64> = lags.iter().map(|&m| m as f64 * dt).collect();
+    let prof_r: Vec<f64> = (0..lags.len()).map(rms).collect();
+    ServoResult {
+        named: named_ok.then_some(tau_hat),
+        ci: [lo, hi],
+        rms_before,
+        rms_after: if named_ok { rms_after } else { rms_before },
+        rms_term: dsp::rms(&term),
+        margin: if named_ok { rms_before / rms_after.max(1e-300) } else { 0.0 },
+        limit: dt,
+        reason: format!(
+            "servo stage: one row per control cycle ({:.2} ms) with the command held over it, so a delay is resolved only to a row: the shaft follows the command of {} rows before, which fits any delay τ with τ + a in ({:.2}, {:.2}] ms, a being how long before the row time the shaft was sampled (under one DAQ period, taken as at most a quarter row); the model's {:.2} ms {}",
+            1e3 * dt,
+            best,
+            1e3 * lo,
+            1e3 * hi,
+            1e3 * tau_m,
+            if consistent(best) {
+                "is among them".to_string()
+            } else {
+                format!(
+                    "is not, but the better lag does not hold up (residual {:.3e} → {:.3e} rad, better in {wins} of {blocks} time blocks)",
+                    rms_before, rms_after
+                )
+            }
+        ),
+        sentence: format!(
+            "The drive lags its command by {} than the model's {:.2} ms: the shaft follows the command held {} rows ({:.2} ms each) before, not {}; the servo stage θc→θs residual falls by {:.0} % (better in {wins} of {blocks} time blocks). On one row per cycle the delay is resolved only to a row: any τ with τ + a in ({:.2}, {:.2}] ms fits as well (a: the shaft sample's age at the row time); {:.2} ms keeps the model's part within a row.",
+            if best > m_model { "more" } else { "less" },
+            1e3 * tau_m,
+            best,
+            1e3 * dt,
+            m_model,
+            100.0 * (1.0 - rms_after / rms_before.max(1e-300)),
+            1e3 * lo,
+            1e3 * hi,
+            1e3 * tau_hat
+        ),
+        hold,
+        profile: Profile {
+            id: EffectId::ServoDelay.as_str().into(),
+            param: "tau [s] (whole-row lags)".into(),
+            x: prof_x,
+            rms: prof_r,
         },
     }
 }
@@ -1296,6 +1633,12 @@ fn experiment(a: &str, b: &str) -> String {
         "hold the end effector fixed and reverse the shaft slowly: backlash shows a force plateau over a shaft travel of b with the drum still, friction needs the drum to move".into()
     } else if pair("viscous_damping", "encoder_sampling_skew") {
         "turn the drum at several constant speeds with the spring end held and compare: damping is a real force ∝ θ̇w, an encoder sampling skew is an apparent deflection k·δ·θ̇w that disappears when both encoders are latched on one hardware clock".into()
+    } else if pair("coulomb_friction", "stribeck_friction") {
+        "run slow constant-speed ramps at several speeds (0.02 to 1 rad/s): Coulomb friction is the same at every speed, Stribeck friction falls off above v_st".into()
+    } else if pair("angle_dependent_moment", "second_harmonic_moment")
+        || pair("second_harmonic_moment", "winding_radius")
+    {
+        "move over a wider drum angle (at least half a turn each way): the first harmonic repeats once per turn, the second twice".into()
     } else if pair("force_sensor_bias", "spring_offset_change") {
         "unload the cable and read the load cell: a bias stays, a spring offset does not".into()
     } else if pair("angle_dependent_moment", "winding_radius") {

@@ -33,14 +33,37 @@ pub mod col {
     pub const OFFSET: usize = 9;
     /// `−(r0/r)·k·θ̇s`: sub-sample timing of the sampled shaft staircase (nuisance), `δ` [s].
     pub const SKEW: usize = 10;
+    /// `(r0/r)·sin 2θw`: `b2_sin`.
+    pub const SIN2: usize = 11;
+    /// `(r0/r)·cos 2θw`: `b2_cos`.
+    pub const COS2: usize = 12;
+    /// `−(r0/r)·exp(−(θ̇w/v)²)·tanh(θ̇w/ε)` for `v = STRIBECK_SPEEDS[k]`: `c_st`.
+    pub const STRIBECK: [usize; 3] = [13, 14, 15];
     /// The force residual `f − f_model` (the target).
-    pub const Y: usize = 11;
-    /// The backlash term `(r0/r)·k·(θ_spring(b) − θ_spring(b_model))` for the current `b`.
-    pub const Z: usize = 12;
+    pub const Y: usize = 16;
+    /// The backlash term `(r0/r)·k·(θ_spring(b) − θ_spring(b_model))` for the current `b`
+    /// (or a refined Stribeck column).
+    pub const Z: usize = 17;
     /// Number of accumulated variables.
-    pub const M: usize = 13;
+    pub const M: usize = 18;
     /// Number of regressor columns.
-    pub const COLUMNS: usize = 11;
+    pub const COLUMNS: usize = 16;
+}
+
+/// The Stribeck speeds of the candidate columns [rad/s] (profiled, then refined).
+pub const STRIBECK_SPEEDS: [f64; 3] = [0.04, 0.12, 0.36];
+
+/// The Stribeck shape `exp(−(θ̇w/v)²)·tanh(θ̇w/ε)` (sign of the speed, decaying with
+/// it): the physics force law's own, so the columns fit what the simulator applies.
+pub use physics::actuator::stribeck_shape;
+
+/// A Stribeck column for speed `v`, through the load cell chain.
+pub fn stribeck_column(rec: &Recording, am: &ActuatorModel, s: &Signals, v: f64) -> Vec<f64> {
+    let r0 = am.actuator.r0;
+    let c: Vec<f64> = (0..rec.len())
+        .map(|i| -r0 / am.radius(rec.theta_w[i], rec.f[i]) * stribeck_shape(s.wd[i], v))
+        .collect();
+    s.chain.apply(&c, s.dt)
 }
 
 /// Signals derived from the recording and the model.
@@ -146,7 +169,8 @@ impl Signals {
         }
         let chain = model.sensor_chain();
         let f_raw = f_model;
-        let f_model = chain.apply(&f_raw, dt);
+        let gain = shaft_gain(rec, &am);
+        let f_model = chain.apply_held(&f_raw, &spring, &gain, held_since(rec, &am), dt);
         let resid = rec.f.iter().zip(&f_model).map(|(f, m)| f - m).collect();
         Signals {
             dt,
@@ -179,12 +203,36 @@ impl Signals {
                 am.force(rec.t[i], &q, wdd[i], rec.f[i], 0.0)
             })
             .collect();
-        model.sensor_chain().apply(&f, rec.dt())
+        let gain = shaft_gain(rec, &am);
+        model
+            .sensor_chain()
+            .apply_held(&f, &spring, &gain, held_since(rec, &am), rec.dt())
     }
 }
 
-/// The base column values of the candidate terms at every row (before the load cell
-/// delay): `[col::COULOMB ..= col::SKEW]`.
+/// `∂f/∂θs = (r0/r)·k_θ,r(t)` at every row.
+pub fn shaft_gain(rec: &Recording, am: &ActuatorModel) -> Vec<f64> {
+    let r0 = am.actuator.r0;
+    (0..rec.len())
+        .map(|i| r0 / am.radius(rec.theta_w[i], rec.f[i]) * am.k_theta_r_at(rec.t[i]))
+        .collect()
+}
+
+/// On one row per control cycle, how long before each row time the drive's held shaft
+/// staircase last stepped, by the model's delay (`m·Δ − τ`, in `(0, Δ]`); `None` for
+/// recordings that sample faster than the command changes.
+pub fn held_since(rec: &Recording, am: &ActuatorModel) -> Option<f64> {
+    if Hold::detect(&rec.theta_c) != Hold::Cycle {
+        return None;
+    }
+    let dt = rec.dt();
+    let tau = am.servo_delay();
+    let m = hold_lag(tau, dt).max(1);
+    Some((m as f64 * dt - tau).clamp(1e-6 * dt, dt))
+}
+
+/// The base column values of the candidate terms at every row, through the load cell
+/// chain: `col::COULOMB .. col::COLUMNS`.
 pub fn columns(rec: &Recording, am: &ActuatorModel, s: &Signals) -> Vec<Vec<f64>> {
     let n = rec.len();
     let mut c: Vec<Vec<f64>> = (0..col::COLUMNS).map(|_| Vec::with_capacity(n)).collect();
@@ -207,6 +255,11 @@ pub fn columns(rec: &Recording, am: &ActuatorModel, s: &Signals) -> Vec<Vec<f64>
         c[col::STIFFNESS].push(sc * tl);
         c[col::OFFSET].push(-sc * am.k_theta_r_at(rec.t[i]));
         c[col::SKEW].push(-sc * am.k_theta_r_at(rec.t[i]) * raw_sd[i]);
+        c[col::SIN2].push(sc * (2.0 * w).sin());
+        c[col::COS2].push(sc * (2.0 * w).cos());
+        for (k, &v) in STRIBECK_SPEEDS.iter().enumerate() {
+            c[col::STRIBECK[k]].push(-sc * stribeck_shape(s.wd[i], v));
+        }
     }
     for v in c.iter_mut() {
         *v = s.chain.apply(v, s.dt);
@@ -423,12 +476,90 @@ pub fn backlash_column(rec: &Recording, am: &ActuatorModel, s: &Signals, b: f64)
     s.chain.apply(&z, s.dt)
 }
 
-/// The servo stage: `θs(t) = θc(t − τ)` with `θc` linear between samples. Returns the
-/// residual sum of squares per segment for the delay `tau`, using every `stride`-th row.
-pub fn servo_sse(rec: &Recording, tau: f64, bounds: &[usize], stride: usize) -> Vec<f64> {
-    let d = tau / rec.dt();
-    let i0 = d.floor() as usize;
-    let fr = d - i0 as f64;
+/// How the recorded `θc` stands for the command the drive holds (zero-order hold).
+///
+/// The drive takes a new command at each control cycle start and holds it over the
+/// cycle; the servo delays that staircase by `τ` (paper eq. (1), `crates/physics`'s
+/// `DelayLine` at the physics step, `h(s) = 1` on the paper's rig). A recording either
+/// has one row per control cycle whose `θc` is that held command from the row time on
+/// (the stack's export: the drive's target at the cycle start, held since), or samples
+/// the held command faster than it changes (a DAQ log), so that each change happened
+/// somewhere in the row interval before the first row that shows it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Hold {
+    /// One row per control cycle: `θc(t) = θc[j]` for `t_j ≤ t < t_{j+1}`.
+    Cycle,
+    /// Rows sample the held command, which changes about every `rows_per_change` rows;
+    /// a change lies in `(t_{j−1}, t_j]`, modelled by its conditional mean (linear
+    /// over that one interval, flat elsewhere).
+    Sampled {
+        /// Mean rows between command changes.
+        rows_per_change: f64,
+    },
+}
+
+impl Hold {
+    /// Detects the form from the command column: where the command changes at
+    /// consecutive rows (the median gap between changes is one row), the rows are the
+    /// control cycles; a command that stays for several rows between changes is sampled.
+    pub fn detect(theta_c: &[f64]) -> Hold {
+        let idx: Vec<usize> = (1..theta_c.len())
+            .filter(|&i| theta_c[i] != theta_c[i - 1])
+            .collect();
+        let mut gaps: Vec<usize> = idx.windows(2).map(|w| w[1] - w[0]).collect();
+        if gaps.is_empty() {
+            return Hold::Cycle;
+        }
+        gaps.sort_unstable();
+        let median = gaps[gaps.len() / 2];
+        if median <= 1 {
+            Hold::Cycle
+        } else {
+            Hold::Sampled {
+                rows_per_change: (idx[idx.len() - 1] - idx[0]) as f64 / (idx.len() - 1) as f64,
+            }
+        }
+    }
+
+    /// Plain words for reports.
+    pub fn describe(self) -> String {
+        match self {
+            Hold::Cycle => "one row per control cycle, the command held from each row time on (zero-order hold)".into(),
+            Hold::Sampled { rows_per_change } => format!(
+                "rows sample a held command that changes every {rows_per_change:.1} rows; each change lies in the row interval before the first row showing it"
+            ),
+        }
+    }
+}
+
+/// The whole-row lag of a held command for delay `tau` on rows `dt` apart: the row
+/// whose command is at the servo output `tau` after it (`t_i − τ ∈ [t_{i−m}, t_{i−m+1})`).
+pub fn hold_lag(tau: f64, dt: f64) -> usize {
+    let d = tau / dt;
+    if d <= 0.0 {
+        0
+    } else {
+        (d - 1e-9).ceil().max(0.0) as usize
+    }
+}
+
+/// The servo stage `θs(t) = θc_held(t − τ)`: the residual sum of squares per segment
+/// for the delay `tau`, using every `stride`-th row.
+pub fn servo_sse(
+    rec: &Recording,
+    hold: Hold,
+    tau: f64,
+    bounds: &[usize],
+    stride: usize,
+) -> Vec<f64> {
+    let d = tau.max(0.0) / rec.dt();
+    let (i0, fr) = match hold {
+        Hold::Cycle => (hold_lag(tau, rec.dt()), 0.0),
+        Hold::Sampled { .. } => {
+            let i0 = d.floor() as usize;
+            (i0, d - i0 as f64)
+        }
+    };
     (0..bounds.len() - 1)
         .map(|s| {
             let mut acc = 0.0;
@@ -446,6 +577,105 @@ pub fn servo_sse(rec: &Recording, tau: f64, bounds: &[usize], stride: usize) -> 
 }
 
 /// The servo-stage model output θs for delay `tau`.
-pub fn servo_output(rec: &Recording, tau: f64) -> Vec<f64> {
-    delay_samples(&rec.theta_c, tau / rec.dt())
+pub fn servo_output(rec: &Recording, hold: Hold, tau: f64) -> Vec<f64> {
+    match hold {
+        Hold::Cycle => {
+            let m = hold_lag(tau, rec.dt());
+            (0..rec.len())
+                .map(|i| rec.theta_c[i.saturating_sub(m)])
+                .collect()
+        }
+        Hold::Sampled { .. } => delay_samples(&rec.theta_c, tau.max(0.0) / rec.dt()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One row per cycle, `dt` apart; the drive's shaft is the held command delayed by
+    /// `tau` and sampled `age` before each row (as fake-hardware's per-cycle export).
+    fn per_cycle(tau: f64, age: f64) -> Recording {
+        let dt = 0.005;
+        let n = 800;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
+        let c: Vec<f64> = t
+            .iter()
+            .map(|&t| (2.0 * t).sin() + 0.3 * (7.0 * t).cos())
+            .collect();
+        let held = |x: f64| -> f64 {
+            let j = (x / dt).floor();
+            if j < 0.0 {
+                c[0]
+            } else {
+                c[(j as usize).min(n - 1)]
+            }
+        };
+        let s: Vec<f64> = t.iter().map(|&t| held(t - age - tau)).collect();
+        Recording {
+            t: t.clone(),
+            theta_c: c,
+            theta_s: s,
+            theta_w: vec![0.0; n],
+            f: vec![0.0; n],
+            f_c: vec![0.0; n],
+        }
+    }
+
+    #[test]
+    fn a_held_command_is_reproduced_exactly_for_any_delay_of_the_same_row_lag() {
+        let rec = per_cycle(0.0062, 0.0004);
+        assert_eq!(Hold::detect(&rec.theta_c), Hold::Cycle);
+        let b = [0, rec.len()];
+        // τ + age = 6.6 ms: the shaft shows the command of two rows before
+        for tau in [0.0051, 0.0062, 0.0099, 0.010] {
+            let e: f64 = servo_sse(&rec, Hold::Cycle, tau, &b, 1).iter().sum();
+            assert!(e < 1e-20, "tau {tau}: {e}");
+        }
+        for tau in [0.0, 0.0049, 0.0101, 0.015] {
+            let e: f64 = servo_sse(&rec, Hold::Cycle, tau, &b, 1).iter().sum();
+            assert!(e > 1e-3, "tau {tau}: {e}");
+        }
+        // linear interpolation between the rows instead would put 6.2 ms off
+        let lin: f64 = servo_sse(
+            &rec,
+            Hold::Sampled {
+                rows_per_change: 1.0,
+            },
+            0.0062,
+            &b,
+            1,
+        )
+        .iter()
+        .sum();
+        assert!(lin > 1e-3, "{lin}");
+        assert_eq!(
+            servo_output(&rec, Hold::Cycle, 0.0062)[100],
+            rec.theta_c[98]
+        );
+    }
+
+    #[test]
+    fn a_sampled_staircase_is_detected_by_its_runs() {
+        let c: Vec<f64> = (0..600).map(|i| (i / 6) as f64).collect();
+        match Hold::detect(&c) {
+            Hold::Sampled { rows_per_change } => assert!((rows_per_change - 6.0).abs() < 0.1),
+            h => panic!("{h:?}"),
+        }
+        // one row per cycle with the command at rest most of the time is still per cycle
+        let c: Vec<f64> = (0..600)
+            .map(|i| {
+                if i % 100 < 30 {
+                    i as f64
+                } else {
+                    (i / 100) as f64
+                }
+            })
+            .collect();
+        assert_eq!(Hold::detect(&c), Hold::Cycle);
+        assert_eq!(hold_lag(0.0062, 0.005), 2);
+        assert_eq!(hold_lag(0.010, 0.005), 2);
+        assert_eq!(hold_lag(0.0, 0.005), 0);
+        assert_eq!(hold_lag(0.0050001, 0.005), 2);
+    }
 }

@@ -93,6 +93,20 @@ fn concealed_in_coloured_noise_or_mixed_or_late_it_is_still_found() {
             size: 1.0,
             partner: None,
         },
+        // two frictions together: the Stribeck speed is re-profiled with the Coulomb term
+        Case {
+            variant: Variant::Mixed,
+            effect: Some(EffectId::StribeckFriction),
+            size: 1.0,
+            partner: Some(EffectId::CoulombFriction),
+        },
+        // a backlash width and a friction that trade off while terms are added
+        Case {
+            variant: Variant::Mixed,
+            effect: Some(EffectId::Backlash),
+            size: 1.0,
+            partner: Some(EffectId::CoulombFriction),
+        },
     ];
     for case in cases {
         for o in run(case, 1..=2, &c) {

@@ -9,6 +9,13 @@ use serde::{Deserialize, Serialize};
 /// Keeps a resting drum from chattering between ±c_s.
 pub const FRICTION_SMOOTHING: f64 = 2e-3;
 
+/// The shape of [`StribeckFriction`]: `exp(−(θ̇w/v_st)²)·tanh(θ̇w/ε)` with the dry
+/// friction's smoothed sign ([`FRICTION_SMOOTHING`]); the effect's force is
+/// `−c_st` times it. The sign of the speed, decaying with `|θ̇w|` over `v_st`.
+pub fn stribeck_shape(theta_w_dot: f64, v_st: f64) -> f64 {
+    (-(theta_w_dot / v_st).powi(2)).exp() * (theta_w_dot / FRICTION_SMOOTHING).tanh()
+}
+
 /// The nominal actuator parameters: what a lab knows about its winch.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -188,6 +195,14 @@ impl ActuatorModel {
                 x.correlation_time,
             )?;
         }
+        if let Some(x) = e.stribeck_friction {
+            non_negative("effects.stribeck_friction.c_st", x.c_st)?;
+            positive("effects.stribeck_friction.v_st", x.v_st)?;
+        }
+        if let Some(x) = e.second_harmonic_moment {
+            finite("effects.second_harmonic_moment.b2_sin", x.b2_sin)?;
+            finite("effects.second_harmonic_moment.b2_cos", x.b2_cos)?;
+        }
         Ok(())
     }
 
@@ -242,9 +257,13 @@ impl ActuatorModel {
 
     /// Paper eq. (4)/(5), split into the part without inertia and the inertia gain.
     ///
-    /// `f = (r0/r)·[k_θ,r·θ̃ + k2·θ̃² + f2(θw) − I_w,r·θ̈w − c_w,r·θ̇w − c_s,r·sgn(θ̇w) + f4]`
-    /// with `θ̃ = θ_spring − θw − θ0`; `f_prev` is the force of the previous instant
-    /// (for the force-dependent radius), `f4` the lumped disturbance.
+    /// `f = (r0/r)·[k_θ,r·θ̃ + k2·θ̃² + f2(θw) − I_w,r·θ̈w − c_w,r·θ̇w − c_s,r·sgn(θ̇w)
+    ///        − c_st·exp(−(θ̇w/v_st)²)·sgn(θ̇w) + f4]`
+    /// with `θ̃ = θ_spring − θw − θ0`, `f2(θw) = b_sin·sin θw + b_cos·cos θw +
+    /// b2_sin·sin 2θw + b2_cos·cos 2θw` and `sgn(x) = tanh(x/ε)` (see
+    /// [`FRICTION_SMOOTHING`]); `f_prev` is the force of the previous instant (for the
+    /// force-dependent radius), `f4` the lumped disturbance. Every effect that is off
+    /// contributes nothing.
     pub fn force_split(&self, t: f64, q: &DrumState, f_prev: f64, f4: f64) -> ForceSplit {
         let e = &self.effects;
         let r = self.radius(q.theta_w, f_prev);
@@ -257,11 +276,21 @@ impl ActuatorModel {
         if let Some(a) = e.angle_dependent_moment {
             m += a.b_sin * q.theta_w.sin() + a.b_cos * q.theta_w.cos();
         }
+        if let Some(h) = e.second_harmonic_moment {
+            let w2 = 2.0 * q.theta_w;
+            m += h.b2_sin * w2.sin() + h.b2_cos * w2.cos();
+        }
         if let Some(c) = e.viscous_damping {
             m -= c.c_w * q.theta_w_dot;
         }
         if let Some(c) = e.coulomb_friction {
             m -= c.c_s * (q.theta_w_dot / FRICTION_SMOOTHING).tanh();
+        }
+        if let Some(s) = e.stribeck_friction {
+            // `validate` requires v_st > 0; a zero speed would be 0/0 at rest
+            if s.v_st > 0.0 {
+                m -= s.c_st * stribeck_shape(q.theta_w_dot, s.v_st);
+            }
         }
         let inertia = e.drum_inertia.map_or(0.0, |i| i.inertia);
         ForceSplit {
@@ -329,6 +358,128 @@ mod tests {
         assert!((f - expect).abs() < 1e-12, "{f} vs {expect}");
     }
 
+    fn moving(theta_w: f64, theta_w_dot: f64) -> DrumState {
+        DrumState {
+            theta_spring: theta_w + 1.3,
+            theta_w,
+            theta_w_dot,
+        }
+    }
+
+    #[test]
+    fn second_harmonic_moment_adds_its_two_lobed_term() {
+        let nominal = ActuatorModel::nominal(ActuatorParams::paper());
+        let mut m = nominal;
+        m.effects.second_harmonic_moment = Some(SecondHarmonicMoment {
+            b2_sin: 0.03,
+            b2_cos: -0.05,
+        });
+        for (w, wd) in [(0.2, 0.0), (0.2, 1.0), (-1.1, -0.3), (3.0, 0.05)] {
+            let q = moving(w, wd);
+            let df = m.force(0.0, &q, 0.5, 8.0, 0.0) - nominal.force(0.0, &q, 0.5, 8.0, 0.0);
+            let expect = 0.03 * (2.0 * w).sin() - 0.05 * (2.0 * w).cos();
+            assert!((df - expect).abs() < 1e-12, "θw {w}: {df} vs {expect}");
+        }
+        // at θw = π/4 only the sine lobe, + b2_sin; at θw = 0 only the cosine, + b2_cos
+        let at = |w: f64| {
+            m.force(0.0, &moving(w, 0.0), 0.0, 8.0, 0.0)
+                - nominal.force(0.0, &moving(w, 0.0), 0.0, 8.0, 0.0)
+        };
+        assert!((at(std::f64::consts::FRAC_PI_4) - 0.03).abs() < 1e-12);
+        assert!((at(0.0) + 0.05).abs() < 1e-12);
+        // period π, not 2π: the second harmonic, not the first
+        assert!((at(0.7) - at(0.7 + std::f64::consts::PI)).abs() < 1e-12);
+        assert!(at(0.7).abs() > 0.02);
+        assert!((at(0.7 + std::f64::consts::FRAC_PI_2) + at(0.7)).abs() < 1e-12);
+        // inside the radius scaling, like every moment: (r0/r)·term
+        m.effects.winding_radius = Some(WindingRadius { k_r: 0.001 });
+        let mut wound = nominal;
+        wound.effects.winding_radius = m.effects.winding_radius;
+        let q = still(11.3, 10.0);
+        let df = m.force(0.0, &q, 0.0, 8.0, 0.0) - wound.force(0.0, &q, 0.0, 8.0, 0.0);
+        let expect = 0.06 / 0.07 * (0.03 * 20.0f64.sin() - 0.05 * 20.0f64.cos());
+        assert!((df - expect).abs() < 1e-12, "{df} vs {expect}");
+    }
+
+    #[test]
+    fn stribeck_friction_opposes_motion_and_decays_with_speed() {
+        let nominal = ActuatorModel::nominal(ActuatorParams::paper());
+        let mut m = nominal;
+        m.effects.stribeck_friction = Some(StribeckFriction {
+            c_st: 0.04,
+            v_st: 0.2,
+        });
+        let df = |wd: f64| {
+            let q = moving(0.4, wd);
+            m.force(0.0, &q, 1.5, 8.0, 0.0) - nominal.force(0.0, &q, 1.5, 8.0, 0.0)
+        };
+        // the form: −c_st·exp(−(θ̇w/v_st)²)·tanh(θ̇w/ε)
+        for wd in [-0.5, -0.2, -0.01, 0.001, 0.05, 0.2, 0.3, 1.0] {
+            let expect = -0.04 * (-(wd / 0.2f64).powi(2)).exp() * (wd / FRICTION_SMOOTHING).tanh();
+            assert!(
+                (df(wd) - expect).abs() < 1e-12,
+                "θ̇w {wd}: {} vs {expect}",
+                df(wd)
+            );
+            assert!((stribeck_shape(wd, 0.2) + expect / 0.04).abs() < 1e-15);
+        }
+        // opposes the drum speed, odd in it, zero at rest
+        assert!(df(0.05) < 0.0 && df(-0.05) > 0.0);
+        assert!((df(0.05) + df(-0.05)).abs() < 1e-15);
+        assert_eq!(df(0.0), 0.0);
+        // nearly c_st just above the smoothing speed; c_st/e at v_st; gone well above
+        assert!((df(0.02) + 0.04).abs() < 0.04 * 0.011, "{}", df(0.02));
+        assert!((df(0.2) + 0.04 / std::f64::consts::E).abs() < 1e-12);
+        assert!(df(1.0).abs() < 0.04 * 1e-10);
+        // on top of Coulomb friction with the same smoothed sign: the two add
+        let mut both = m;
+        both.effects.coulomb_friction = Some(CoulombFriction { c_s: 0.03 });
+        let mut coulomb = nominal;
+        coulomb.effects.coulomb_friction = both.effects.coulomb_friction;
+        let q = moving(0.4, 0.1);
+        let d = both.force(0.0, &q, 0.0, 8.0, 0.0) - coulomb.force(0.0, &q, 0.0, 8.0, 0.0);
+        assert!((d - df(0.1)).abs() < 1e-12);
+        // not an inertia term
+        assert_eq!(
+            m.force_split(0.0, &q, 8.0, 0.0).inertia_gain,
+            nominal.force_split(0.0, &q, 8.0, 0.0).inertia_gain
+        );
+    }
+
+    #[test]
+    fn new_effects_off_or_zero_leave_the_force_unchanged() {
+        let paper = ActuatorModel::paper();
+        let mut zero = paper;
+        zero.effects.stribeck_friction = Some(StribeckFriction {
+            c_st: 0.0,
+            v_st: 0.2,
+        });
+        zero.effects.second_harmonic_moment = Some(SecondHarmonicMoment {
+            b2_sin: 0.0,
+            b2_cos: 0.0,
+        });
+        let mut on = zero;
+        on.effects.stribeck_friction = Some(StribeckFriction {
+            c_st: 0.01,
+            v_st: 0.2,
+        });
+        on.effects.second_harmonic_moment = Some(SecondHarmonicMoment {
+            b2_sin: 0.01,
+            b2_cos: 0.01,
+        });
+        let mut off = on;
+        off.effects.disable(EffectId::StribeckFriction);
+        off.effects.disable(EffectId::SecondHarmonicMoment);
+        assert_eq!(off, paper);
+        for (w, wd) in [(0.2, 0.0), (0.2, 0.1), (-2.0, -0.4), (5.0, 1.3)] {
+            let q = moving(w, wd);
+            let f = |m: &ActuatorModel| m.force(3.0, &q, 0.7, 8.0, 0.002);
+            assert_eq!(f(&zero).to_bits(), f(&paper).to_bits(), "θw {w} θ̇w {wd}");
+            assert_eq!(f(&off).to_bits(), f(&paper).to_bits());
+            assert_ne!(f(&on), f(&paper));
+        }
+    }
+
     #[test]
     fn winding_radius_scales_force() {
         let mut m = ActuatorModel::nominal(ActuatorParams::paper());
@@ -371,6 +522,26 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("effects.backlash.b"));
+        let mut m = ActuatorModel::paper();
+        m.effects.stribeck_friction = Some(StribeckFriction {
+            c_st: 0.01,
+            v_st: 0.0,
+        });
+        let e = m.validate().unwrap_err().to_string();
+        assert!(e.contains("effects.stribeck_friction.v_st"), "{e}");
+        m.effects.stribeck_friction = Some(StribeckFriction {
+            c_st: -0.01,
+            v_st: 0.2,
+        });
+        let e = m.validate().unwrap_err().to_string();
+        assert!(e.contains("effects.stribeck_friction.c_st"), "{e}");
+        m.effects.stribeck_friction = None;
+        m.effects.second_harmonic_moment = Some(SecondHarmonicMoment {
+            b2_sin: 0.0,
+            b2_cos: f64::INFINITY,
+        });
+        let e = m.validate().unwrap_err().to_string();
+        assert!(e.contains("effects.second_harmonic_moment.b2_cos"), "{e}");
         assert!(ActuatorModel::paper().validate().is_ok());
     }
 }

@@ -36,11 +36,17 @@ pub enum EffectId {
     Backlash,
     /// Load cell offset: `+b0` in f.
     ForceSensorBias,
+    /// Extra dry friction at low drum speed (Stribeck):
+    /// `−c_st·exp(−(θ̇w/v_st)²)·sgn(θ̇w)` in f.
+    StribeckFriction,
+    /// Second harmonic of the angle-dependent moment:
+    /// `b2_sin·sin 2θw + b2_cos·cos 2θw` in f.
+    SecondHarmonicMoment,
 }
 
 impl EffectId {
     /// Every effect, in a fixed order.
-    pub const ALL: [EffectId; 11] = [
+    pub const ALL: [EffectId; 13] = [
         EffectId::CoulombFriction,
         EffectId::ViscousDamping,
         EffectId::DrumInertia,
@@ -52,6 +58,8 @@ impl EffectId {
         EffectId::WindingRadius,
         EffectId::Backlash,
         EffectId::ForceSensorBias,
+        EffectId::StribeckFriction,
+        EffectId::SecondHarmonicMoment,
     ];
 
     /// The snake_case id used in files and reports.
@@ -68,6 +76,8 @@ impl EffectId {
             EffectId::WindingRadius => "winding_radius",
             EffectId::Backlash => "backlash",
             EffectId::ForceSensorBias => "force_sensor_bias",
+            EffectId::StribeckFriction => "stribeck_friction",
+            EffectId::SecondHarmonicMoment => "second_harmonic_moment",
         }
     }
 
@@ -87,6 +97,10 @@ impl EffectId {
             EffectId::WindingRadius => "drum radius growing with the wound cable",
             EffectId::Backlash => "a dead band between motor shaft and spring",
             EffectId::ForceSensorBias => "a load cell offset",
+            EffectId::StribeckFriction => "extra dry friction at low drum speed (Stribeck)",
+            EffectId::SecondHarmonicMoment => {
+                "a second harmonic of the angle-dependent moment (drum out of round, spring mass)"
+            }
         }
     }
 }
@@ -99,7 +113,7 @@ impl fmt::Display for EffectId {
 
 /// An effect id that is not one of [`EffectId::ALL`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("unknown effect `{0}` (known: coulomb_friction, viscous_damping, drum_inertia, angle_dependent_moment, servo_delay, stiffness_change, spring_offset_change, spring_nonlinearity, winding_radius, backlash, force_sensor_bias)")]
+#[error("unknown effect `{0}` (known: coulomb_friction, viscous_damping, drum_inertia, angle_dependent_moment, servo_delay, stiffness_change, spring_offset_change, spring_nonlinearity, winding_radius, backlash, force_sensor_bias, stribeck_friction, second_harmonic_moment)")]
 pub struct UnknownEffect(pub String);
 
 impl FromStr for EffectId {
@@ -218,6 +232,30 @@ pub struct ForceSensorBias {
     pub b0: f64,
 }
 
+/// Stribeck friction: dry friction that is larger near standstill and decays with the
+/// drum speed, `−c_st·exp(−(θ̇w/v_st)²)·sgn(θ̇w)` in f, on top of any
+/// [`CoulombFriction`] (same smoothed sign, see
+/// [`crate::actuator::stribeck_shape`]). `v_st` must be > 0.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StribeckFriction {
+    /// Extra friction force at standstill `c_st` [N].
+    pub c_st: f64,
+    /// Stribeck speed `v_st` [rad/s].
+    pub v_st: f64,
+}
+
+/// Second harmonic of the angle-dependent moment, `b2_sin·sin 2θw + b2_cos·cos 2θw` in
+/// f: a drum out of round, a spring mass distribution with two lobes.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SecondHarmonicMoment {
+    /// Sine coefficient [N].
+    pub b2_sin: f64,
+    /// Cosine coefficient [N].
+    pub b2_cos: f64,
+}
+
 /// Second-order servo dynamics `h(s) = ω²/(s² + 2ζωs + ω²)` of eq. (1), on top of the
 /// pure delay. The paper finds `h(s) = 1` on its rig.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -263,8 +301,9 @@ pub struct LumpedDisturbance {
     pub correlation_time: f64,
 }
 
-/// The effects switched on in an actuator. `None` is off. The first eleven are the
-/// named effects of [`EffectId`]; the rest are further physics the simulator carries.
+/// The effects switched on in an actuator. `None` is off. The first eleven fields and
+/// the last two are the named effects of [`EffectId`]; the rest are further physics
+/// the simulator carries.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Effects {
@@ -313,6 +352,12 @@ pub struct Effects {
     /// See [`LumpedDisturbance`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lumped_disturbance: Option<LumpedDisturbance>,
+    /// See [`StribeckFriction`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stribeck_friction: Option<StribeckFriction>,
+    /// See [`SecondHarmonicMoment`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_harmonic_moment: Option<SecondHarmonicMoment>,
 }
 
 impl Effects {
@@ -338,6 +383,8 @@ impl Effects {
             EffectId::WindingRadius => self.winding_radius.is_some(),
             EffectId::Backlash => self.backlash.is_some(),
             EffectId::ForceSensorBias => self.force_sensor_bias.is_some(),
+            EffectId::StribeckFriction => self.stribeck_friction.is_some(),
+            EffectId::SecondHarmonicMoment => self.second_harmonic_moment.is_some(),
         }
     }
 
@@ -364,6 +411,14 @@ impl Effects {
             EffectId::WindingRadius => vec![("k_r", self.winding_radius?.k_r)],
             EffectId::Backlash => vec![("b", self.backlash?.b)],
             EffectId::ForceSensorBias => vec![("b0", self.force_sensor_bias?.b0)],
+            EffectId::StribeckFriction => {
+                let e = self.stribeck_friction?;
+                vec![("c_st", e.c_st), ("v_st", e.v_st)]
+            }
+            EffectId::SecondHarmonicMoment => {
+                let e = self.second_harmonic_moment?;
+                vec![("b2_sin", e.b2_sin), ("b2_cos", e.b2_cos)]
+            }
         })
     }
 
@@ -381,6 +436,8 @@ impl Effects {
             EffectId::WindingRadius => self.winding_radius = None,
             EffectId::Backlash => self.backlash = None,
             EffectId::ForceSensorBias => self.force_sensor_bias = None,
+            EffectId::StribeckFriction => self.stribeck_friction = None,
+            EffectId::SecondHarmonicMoment => self.second_harmonic_moment = None,
         }
     }
 }

@@ -261,3 +261,117 @@ pub fn run_bench(args: &BenchArgs) -> Result<(), String> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use diagnose::bench::{base_scenario, nominal_model, per_cycle_recording};
+    use msgs::{DriveState, ForceCmd, LogEntry, Sensor, Tick};
+
+    /// A run log of ours with two winches, written with the `record` crate's writer as
+    /// the logger does: winch 0 the paper's rig as modelled, winch 1 with a drive 5 ms
+    /// (one cycle) slower than the model.
+    fn two_winch_log(path: &std::path::Path) -> [Recording; 2] {
+        let recs = [0.0, 0.005].map(|extra| {
+            let mut s = base_scenario(30.0, 3);
+            if extra > 0.0 {
+                s.actuator.effects.servo_delay = Some(physics::effects::ServoDelay {
+                    tau: s.actuator.actuator.tau_cs + extra,
+                });
+            }
+            let run = sim::run(&s).expect("the bench scenario runs");
+            per_cycle_recording(&s, &run)
+        });
+        let header = record::LogHeader::new("", "two", 3, record::MODE_LOCKSTEP);
+        let mut w = record::LogWriter::create(path, &header).expect("log file");
+        for k in 0..recs[0].len() {
+            let stamp = k as u64;
+            w.append(&LogEntry::Tick(Tick {
+                stamp,
+                t: recs[0].t[k],
+                release_ns: 0,
+                last: (k + 1 == recs[0].len()) as u8,
+                _pad: [0; 7],
+            }))
+            .expect("append");
+            for (i, r) in recs.iter().enumerate() {
+                let i = i as u8;
+                w.append(&LogEntry::Sensor(
+                    i,
+                    Sensor {
+                        stamp,
+                        theta_w: r.theta_w[k],
+                        theta_s: r.theta_s[k],
+                        f: r.f[k],
+                        valid: 1,
+                        _pad: [0; 7],
+                    },
+                ))
+                .expect("append");
+                w.append(&LogEntry::ForceCmd(
+                    i,
+                    ForceCmd {
+                        stamp,
+                        f_c: r.f_c[k],
+                        f_c_at_sample: r.f_c[k],
+                    },
+                ))
+                .expect("append");
+                w.append(&LogEntry::ServoState(
+                    i,
+                    DriveState {
+                        stamp,
+                        theta_actual: r.theta_s[k],
+                        theta_target: r.theta_c[k],
+                    },
+                ))
+                .expect("append");
+            }
+        }
+        w.flush().expect("flush");
+        recs
+    }
+
+    #[test]
+    fn a_run_log_is_read_for_the_chosen_winch_and_diagnosed() {
+        let dir = std::env::temp_dir().join(format!("diagnose-runlog-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("two.wlog");
+        let recs = two_winch_log(&path);
+        for w in [0u8, 1] {
+            let rec = from_run_log(&path, w).expect("the log reads");
+            assert_eq!(rec, recs[w as usize], "winch {w}");
+        }
+        let opts = Options::default();
+        let d0 = diagnose::diagnose(
+            &from_run_log(&path, 0).unwrap(),
+            &nominal_model(),
+            &opts,
+            &mut |_| {},
+        );
+        assert!(
+            d0.effects.iter().all(|e| e.id != "servo_delay"),
+            "{:?}",
+            d0.effects
+        );
+        let d1 = diagnose::diagnose(
+            &from_run_log(&path, 1).unwrap(),
+            &nominal_model(),
+            &opts,
+            &mut |_| {},
+        );
+        let f = d1
+            .effects
+            .iter()
+            .find(|e| e.id == "servo_delay")
+            .unwrap_or_else(|| panic!("winch 1's slow drive: {:?}", d1.rejected));
+        let [lo, hi] = f.ci["tau"];
+        assert!(lo < 0.0112 && 0.0112 <= hi, "{lo} {hi}");
+        let e = from_run_log(&path, 2).unwrap_err();
+        assert!(
+            e.contains("--winch 2") && e.contains("[0, 1]") && !e.contains('\n'),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
