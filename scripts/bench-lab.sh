@@ -6,6 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --workspace --bins
+bin="${CARGO_TARGET_DIR:-target}/release"
 duration=${DURATION:-600}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
@@ -14,7 +15,7 @@ sed -e 's/^winches = 4 .*/winches = 8/' -e 's/^rate_hz = 200.0/rate_hz = 1000.0/
   -e 's/^daq_rate_hz = 1200.0/daq_rate_hz = 2000.0/' config/lab.toml > "$out/lab8.toml"
 grep -q '^winches = 8' "$out/lab8.toml" && grep -q '^rate_hz = 1000.0' "$out/lab8.toml"
 echo "== 8 winches, 1 kHz, realtime, $duration s"
-WINCH_RUN_DIR="$out/run" target/release/winch up "$out/lab8.toml" --realtime \
+WINCH_RUN_DIR="$out/run" "$bin"/winch up "$out/lab8.toml" --realtime \
   --duration "$duration" --record "$out/lab8.wlog"
 echo "== per process (the supervisor's last status; cpu time over the run)"
-target/release/winch status --run "$out/run"
+"$bin"/winch status --run "$out/run"

@@ -5,7 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --workspace --bins
+bin="${CARGO_TARGET_DIR:-target}/release"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-target/release/winch chaos config/lab.toml --seed "${SEED:-1}" --duration "${DURATION:-60}" \
+"$bin"/winch chaos config/lab.toml --seed "${SEED:-1}" --duration "${DURATION:-60}" \
   --out "$out/chaos" --json "$out/chaos.json"

@@ -160,71 +160,26 @@ impl RunLog {
             .collect()
     }
 
+    /// What the rows, misses, lateness and motion are made of.
+    pub fn rows_acc(&self) -> RowsAcc {
+        let mut acc = RowsAcc::default();
+        self.entries.iter().for_each(|e| acc.add(e));
+        acc
+    }
+
     /// One row per cycle of winch `w` that has a sensor sample.
     pub fn rows(&self, w: u8) -> Vec<Row> {
-        let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
-        let mut times: BTreeMap<u64, f64> = BTreeMap::new();
-        for e in &self.entries {
-            match e {
-                LogEntry::Tick(t) => {
-                    times.insert(t.stamp, t.t);
-                }
-                LogEntry::Sensor(i, s) if *i == w => {
-                    let r = rows.entry(s.stamp).or_default();
-                    r.stamp = s.stamp;
-                    r.theta_s = s.theta_s;
-                    r.theta_w = s.theta_w;
-                    r.f = s.f;
-                }
-                _ => {}
-            }
-        }
-        for r in rows.values_mut() {
-            r.theta_c = f64::NAN;
-            r.f_c = f64::NAN;
-            r.t = times.get(&r.stamp).copied().unwrap_or(f64::NAN);
-        }
-        for e in &self.entries {
-            match e {
-                LogEntry::ServoState(i, d) if *i == w => {
-                    if let Some(r) = rows.get_mut(&d.stamp) {
-                        r.theta_c = d.theta_target;
-                    }
-                }
-                LogEntry::ForceCmd(i, c) if *i == w => {
-                    if let Some(r) = rows.get_mut(&c.stamp) {
-                        r.f_c = c.f_c_at_sample;
-                    }
-                }
-                _ => {}
-            }
-        }
-        rows.into_values().collect()
+        self.rows_acc().rows(w)
     }
 
     /// Cycles in which the master found no command in time for at least one winch.
     pub fn missed(&self) -> u64 {
-        let mut k: Vec<u64> = self
-            .entries
-            .iter()
-            .filter_map(|e| match e {
-                LogEntry::Truth(_, t) if t.missed == 1 => Some(t.stamp),
-                _ => None,
-            })
-            .collect();
-        k.dedup();
-        k.len() as u64
+        self.rows_acc().missed()
     }
 
     /// Release lateness of every cycle [µs] (realtime runs; zeros in lockstep).
     pub fn lateness_us(&self) -> Vec<f64> {
-        self.entries
-            .iter()
-            .filter_map(|e| match e {
-                LogEntry::Truth(0, t) => Some(t.release_lateness_us),
-                _ => None,
-            })
-            .collect()
+        self.rows_acc().lateness_us()
     }
 
     /// Stamps of the first and last cycle, and gaps (missing cycles) between.
@@ -252,34 +207,175 @@ impl RunLog {
 /// The floating body's motion as CSV, one row per cycle that has it:
 /// `t,x,y,psi,u,v,r` (s, m, m, rad, m/s, m/s, rad/s); `None` when the log has none.
 pub fn motion_csv(log: &RunLog) -> Option<String> {
-    let mut times: BTreeMap<u64, f64> = BTreeMap::new();
-    let mut rows: BTreeMap<u64, msgs::MotionMsg> = BTreeMap::new();
-    for e in &log.entries {
+    log.rows_acc().motion_csv()
+}
+
+/// Cycles past this are not gathered into rows (a stamp that large is no cycle of a
+/// run: 24 days at 1 kHz).
+const MAX_CYCLES: u64 = 1 << 31;
+
+/// Marks a row slot that has no sensor sample.
+const NO_ROW: Row = Row {
+    stamp: u64::MAX,
+    t: f64::NAN,
+    theta_c: f64::NAN,
+    theta_s: f64::NAN,
+    theta_w: f64::NAN,
+    f: f64::NAN,
+    f_c: f64::NAN,
+};
+
+/// Rows, misses, release lateness and motion of a run, gathered one entry at a time
+/// (no entry is kept; dense by cycle): what [`RunLog::rows`], the result of a run and
+/// the CSV export are made of, so that a long run's log is read in a stream.
+#[derive(Clone, Debug, Default)]
+pub struct RowsAcc {
+    times: Vec<f64>,
+    winches: BTreeMap<u8, Vec<Row>>,
+    missed: Vec<bool>,
+    lateness: Vec<f64>,
+    motion: Vec<Option<msgs::MotionMsg>>,
+}
+
+/// The row slot of winch `i` at cycle `k`.
+fn row(w: &mut BTreeMap<u8, Vec<Row>>, i: u8, k: u64) -> Option<&mut Row> {
+    slot(w.entry(i).or_default(), k, NO_ROW)
+}
+
+/// The slot of cycle `k` in `v`, grown with `fill` as needed.
+fn slot<T: Clone>(v: &mut Vec<T>, k: u64, fill: T) -> Option<&mut T> {
+    if k >= MAX_CYCLES {
+        return None;
+    }
+    let k = k as usize;
+    if v.len() <= k {
+        v.resize(k + 1, fill);
+    }
+    Some(&mut v[k])
+}
+
+impl RowsAcc {
+    /// Takes in one entry.
+    pub fn add(&mut self, e: &LogEntry) {
         match e {
             LogEntry::Tick(t) => {
-                times.insert(t.stamp, t.t);
+                if let Some(x) = slot(&mut self.times, t.stamp, f64::NAN) {
+                    *x = t.t;
+                }
+            }
+            LogEntry::Sensor(i, s) => {
+                if let Some(r) = row(&mut self.winches, *i, s.stamp) {
+                    r.stamp = s.stamp;
+                    r.theta_s = s.theta_s;
+                    r.theta_w = s.theta_w;
+                    r.f = s.f;
+                }
+            }
+            LogEntry::ServoState(i, d) => {
+                if let Some(r) = row(&mut self.winches, *i, d.stamp) {
+                    r.theta_c = d.theta_target;
+                }
+            }
+            LogEntry::ForceCmd(i, c) => {
+                if let Some(r) = row(&mut self.winches, *i, c.stamp) {
+                    r.f_c = c.f_c_at_sample;
+                }
+            }
+            LogEntry::Truth(i, t) => {
+                if t.missed == 1 {
+                    if let Some(m) = slot(&mut self.missed, t.stamp, false) {
+                        *m = true;
+                    }
+                }
+                if *i == 0 {
+                    if let Some(l) = slot(&mut self.lateness, t.stamp, f64::NAN) {
+                        *l = t.release_lateness_us;
+                    }
+                }
             }
             LogEntry::Motion(m) if m.valid == 1 => {
-                rows.insert(m.stamp, *m);
+                if let Some(x) = slot(&mut self.motion, m.stamp, None) {
+                    *x = Some(*m);
+                }
             }
             _ => {}
         }
     }
-    if rows.is_empty() {
-        return None;
+
+    /// The winches that have sensor samples.
+    pub fn winches(&self) -> Vec<u8> {
+        self.winches
+            .iter()
+            .filter(|(_, v)| v.iter().any(|r| r.stamp != NO_ROW.stamp))
+            .map(|(w, _)| *w)
+            .collect()
     }
-    let mut out = String::from("t,x,y,psi,u,v,r\n");
-    for (k, m) in rows {
-        let t = times.get(&k).copied().unwrap_or(f64::NAN);
-        let v: Vec<String> = std::iter::once(t)
-            .chain(m.pose)
-            .chain(m.vel)
-            .map(|x| format!("{x}"))
-            .collect();
-        out.push_str(&v.join(","));
-        out.push('\n');
+
+    fn time(&self, k: u64) -> f64 {
+        self.times.get(k as usize).copied().unwrap_or(f64::NAN)
     }
-    Some(out)
+
+    /// One row per cycle of winch `w` that has a sensor sample, in cycle order.
+    pub fn rows(&self, w: u8) -> Vec<Row> {
+        self.winches.get(&w).map_or_else(Vec::new, |v| {
+            v.iter()
+                .filter(|r| r.stamp != NO_ROW.stamp)
+                .map(|r| Row {
+                    t: self.time(r.stamp),
+                    ..*r
+                })
+                .collect()
+        })
+    }
+
+    /// Cycles in which the master found no command in time for at least one winch.
+    pub fn missed(&self) -> u64 {
+        self.missed.iter().filter(|m| **m).count() as u64
+    }
+
+    /// Release lateness of every cycle that has it [µs] (zeros in lockstep).
+    pub fn lateness_us(&self) -> Vec<f64> {
+        self.lateness
+            .iter()
+            .copied()
+            .filter(|l| !l.is_nan())
+            .collect()
+    }
+
+    /// The floating body's motion as CSV (see [`motion_csv`]).
+    pub fn motion_csv(&self) -> Option<String> {
+        let mut out = String::from("t,x,y,psi,u,v,r\n");
+        let mut any = false;
+        for (k, m) in self.motion.iter().enumerate() {
+            let Some(m) = m else { continue };
+            any = true;
+            let v: Vec<String> = std::iter::once(self.time(k as u64))
+                .chain(m.pose)
+                .chain(m.vel)
+                .map(|x| format!("{x}"))
+                .collect();
+            out.push_str(&v.join(","));
+            out.push('\n');
+        }
+        any.then_some(out)
+    }
+}
+
+/// The rows of a run, read in a stream from every segment of its log (damaged frames
+/// are skipped, as [`read_run`] does).
+pub fn read_rows(path: &Path) -> Result<RowsAcc, RecordError> {
+    let mut acc = RowsAcc::default();
+    let mut paths = segment_paths(path);
+    if paths.is_empty() {
+        paths.push(path.to_path_buf());
+    }
+    for p in &paths {
+        let r = LogReader::open(p)?;
+        for f in r.frames::<LogEntry>().flatten() {
+            acc.add(&f.value);
+        }
+    }
+    Ok(acc)
 }
 
 /// The cycles a log covers.
@@ -346,11 +442,16 @@ pub fn tracking(rows: &[Row]) -> Option<(f64, f64)> {
 
 /// The result of a run log.
 pub fn summarize(log: &RunLog) -> RunSummary {
+    summarize_rows(&log.rows_acc())
+}
+
+/// [`summarize`] of gathered rows (see [`read_rows`]).
+pub fn summarize_rows(acc: &RowsAcc) -> RunSummary {
     let mut winches = vec![];
     let mut duration_s = 0.0;
     let mut cycles = 0;
-    for w in log.winches() {
-        let rows = log.rows(w);
+    for w in acc.winches() {
+        let rows = acc.rows(w);
         if let (Some(a), Some(b)) = (rows.first(), rows.last()) {
             duration_s = b.t - a.t;
             cycles = rows.len() as u64;
@@ -363,7 +464,7 @@ pub fn summarize(log: &RunLog) -> RunSummary {
             });
         }
     }
-    let mut late = log.lateness_us();
+    let mut late = acc.lateness_us();
     late.sort_by(|a, b| a.total_cmp(b));
     let q = |p: f64| {
         late.get(((late.len() as f64 - 1.0) * p).round() as usize)
@@ -373,7 +474,7 @@ pub fn summarize(log: &RunLog) -> RunSummary {
     RunSummary {
         duration_s,
         cycles,
-        missed: log.missed(),
+        missed: acc.missed(),
         lateness_us: [q(0.5), q(0.99), late.last().copied().unwrap_or(0.0)],
         winches,
     }
@@ -619,6 +720,85 @@ mod tests {
         // cycles 0, 7, …, 49 without 21: seven cycles with a miss
         assert!(streamed.contains("misses     7"), "{streamed}");
         assert!(streamed.contains("torn tail  at byte"), "{streamed}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn rows_are_gathered_from_every_segment_in_a_stream() {
+        use msgs::{DriveState, ForceCmd};
+        let dir = std::env::temp_dir().join(format!("winch-rows-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.wlog");
+        // cycles 0..10 in the first segment, 13..20 in the second (a logger outage)
+        for (seg, cycles) in [(0u32, 0..10u64), (1, 13..20)] {
+            let mut h = LogHeader::new("x = 1\n", "t", 3, "realtime");
+            h.segment = seg;
+            let mut w = LogWriter::create(&segment_path(&path, seg), &h).unwrap();
+            for k in cycles {
+                let tick = Tick {
+                    stamp: k,
+                    t: k as f64 * 0.005,
+                    ..Tick::default()
+                };
+                w.append(&LogEntry::Tick(tick)).unwrap();
+                let sensor = Sensor {
+                    stamp: k,
+                    f: 8.0 + k as f64,
+                    theta_s: 0.1 * k as f64,
+                    ..Sensor::default()
+                };
+                w.append(&LogEntry::Sensor(1, sensor)).unwrap();
+                // the drive's state on even cycles only; targets two cycles ahead
+                if k % 2 == 0 {
+                    let d = DriveState {
+                        stamp: k,
+                        theta_target: -(k as f64),
+                        ..DriveState::default()
+                    };
+                    w.append(&LogEntry::ServoState(1, d)).unwrap();
+                }
+                let f = ForceCmd {
+                    stamp: k + 2,
+                    f_c: 0.0,
+                    f_c_at_sample: 100.0 + (k + 2) as f64,
+                };
+                w.append(&LogEntry::ForceCmd(1, f)).unwrap();
+                let truth = TruthMsg {
+                    stamp: k,
+                    missed: (k == 4 || k == 15) as u8,
+                    release_lateness_us: k as f64,
+                    ..TruthMsg::default()
+                };
+                w.append(&LogEntry::Truth(0, truth)).unwrap();
+                w.append(&LogEntry::Truth(1, truth)).unwrap();
+            }
+            w.flush().unwrap();
+        }
+        let acc = read_rows(&path).unwrap();
+        assert_eq!(acc.winches(), vec![1]);
+        let rows = acc.rows(1);
+        let stamps: Vec<u64> = rows.iter().map(|r| r.stamp).collect();
+        assert_eq!(stamps, (0..10).chain(13..20).collect::<Vec<_>>());
+        let r = rows.iter().find(|r| r.stamp == 14).unwrap();
+        assert_eq!(
+            (r.t, r.f, r.theta_s, r.theta_c),
+            (14.0 * 0.005, 22.0, 0.1 * 14.0, -14.0)
+        );
+        // its target went out two cycles ahead, in the outage
+        assert!(r.f_c.is_nan());
+        assert_eq!(rows.iter().find(|r| r.stamp == 16).unwrap().f_c, 116.0);
+        let r = rows.iter().find(|r| r.stamp == 15).unwrap();
+        assert!(r.theta_c.is_nan(), "no drive state at cycle 15");
+        // cycles 0 and 1 had no target sent for them (the first went out for cycle 2)
+        assert!(rows[0].f_c.is_nan() && rows[1].f_c.is_nan() && rows[2].f_c == 102.0);
+        // a miss counts once per cycle, however many winches report it
+        assert_eq!(acc.missed(), 2);
+        assert_eq!(acc.lateness_us().len(), 17);
+        // the same as the whole run read at once
+        let (log, outages) = read_run(&path).unwrap();
+        assert_eq!(outages, vec![(10, 12)]);
+        assert_eq!(summarize(&log), summarize_rows(&acc));
+        assert_eq!(acc.motion_csv(), None);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

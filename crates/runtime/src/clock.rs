@@ -51,9 +51,10 @@ impl Lateness {
         if self.len == 0 {
             return 0.0;
         }
+        // a selection, not a sort: every heartbeat asks
         let mut v = self.ring[..self.len].to_vec();
-        v.sort_by(f32::total_cmp);
-        v[((self.len - 1) as f64 * 0.99).round() as usize]
+        let i = ((self.len - 1) as f64 * 0.99).round() as usize;
+        *v.select_nth_unstable_by(i, f32::total_cmp).1
     }
 
     /// The largest lateness since the start [µs].

@@ -36,14 +36,15 @@ pub enum LogCommand {
 
 /// The result figures of a run: every segment of its log.
 pub fn summarize(path: &Path) -> Result<runlog::RunSummary, String> {
-    let (log, _) = runlog::read_run(path).map_err(|e| e.to_string())?;
-    Ok(runlog::summarize(&log))
+    // streamed: only the rows are kept, not the entries
+    let rows = runlog::read_rows(path).map_err(|e| e.to_string())?;
+    Ok(runlog::summarize_rows(&rows))
 }
 
 /// Writes one CSV per winch, and the floating body's motion when there is one.
 pub fn export(a: &ExportArgs) -> Result<(), String> {
-    // every segment of the run
-    let (log, _) = runlog::read_run(&a.file).map_err(|e| e.to_string())?;
+    // every segment of the run, streamed: only the rows are kept
+    let log = runlog::read_rows(&a.file).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&a.csv)
         .map_err(|e| format!("{}: cannot create: {e}", a.csv.display()))?;
     let winches = log.winches();
@@ -57,7 +58,7 @@ pub fn export(a: &ExportArgs) -> Result<(), String> {
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
         println!("{}: {} rows", path.display(), rows.len());
     }
-    if let Some(text) = runlog::motion_csv(&log) {
+    if let Some(text) = log.motion_csv() {
         let path = a.csv.join("platform.csv");
         std::fs::write(&path, &text)
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
