@@ -16,31 +16,9 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::Criterion;
+use mooring::fixtures::{eight, square};
 use mooring::{AllocationParams, Allocator, Mooring, MooringParams, OuterLoop, OuterLoopParams};
-use physics::{CableGeometry, Motion, Pose};
-
-fn square() -> Vec<CableGeometry> {
-    [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
-        .iter()
-        .map(|&(sx, sy)| CableGeometry {
-            anchor: [2.0 * sx, 2.0 * sy],
-            fairlead: [0.25 * sx, 0.25 * sy],
-        })
-        .collect()
-}
-
-fn eight() -> Vec<CableGeometry> {
-    let mut c = Vec::new();
-    for &(sx, sy) in &[(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
-        for anchor in [[2.0 * sx, sy], [sx, 2.0 * sy]] {
-            c.push(CableGeometry {
-                anchor,
-                fairlead: [0.25 * sx, 0.25 * sy],
-            });
-        }
-    }
-    c
-}
+use physics::{Motion, Pose};
 
 const CASES: usize = 1024;
 

@@ -391,7 +391,7 @@ impl Allocator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::{eight, square};
+    use crate::fixtures::{eight, square};
 
     fn allocator(cables: &[CableGeometry]) -> Allocator {
         Allocator::new(&AllocationParams::lab(), cables).unwrap()

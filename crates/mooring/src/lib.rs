@@ -77,12 +77,13 @@ pub use error::{AllocationError, ConfigError, MooringError};
 pub use mooring::{CatenaryLine, CatenaryMooring, Gain3, LinearMooring, Mooring, MooringParams};
 pub use outer::{OuterLoop, OuterLoopParams, Output, Reason};
 
-#[cfg(test)]
-pub(crate) mod testing {
+/// Reference cable layouts for tests and benchmarks (this crate's and others').
+pub mod fixtures {
     use physics::CableGeometry;
 
     /// Four winches at the corners of a 4 m square, fairleads at (±0.25, ±0.25) m;
-    /// winch 0 at (+, +), then counter-clockwise.
+    /// winch 0 at (+, +), then counter-clockwise (radial cables: no yaw authority at
+    /// rest).
     pub fn square() -> Vec<CableGeometry> {
         [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
             .iter()
@@ -98,18 +99,19 @@ pub(crate) mod testing {
     pub fn eight() -> Vec<CableGeometry> {
         let mut c = Vec::new();
         for &(sx, sy) in &[(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
-            c.push(CableGeometry {
-                anchor: [2.0 * sx, 1.0 * sy],
-                fairlead: [0.25 * sx, 0.25 * sy],
-            });
-            c.push(CableGeometry {
-                anchor: [1.0 * sx, 2.0 * sy],
-                fairlead: [0.25 * sx, 0.25 * sy],
-            });
+            for anchor in [[2.0 * sx, sy], [sx, 2.0 * sy]] {
+                c.push(CableGeometry {
+                    anchor,
+                    fairlead: [0.25 * sx, 0.25 * sy],
+                });
+            }
         }
         c
     }
+}
 
+#[cfg(test)]
+mod tests {
     #[test]
     fn config_round_trips_through_toml_and_rejects_unknown_keys() {
         use crate::{MooringParams, OuterLoopParams};

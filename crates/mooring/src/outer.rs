@@ -292,8 +292,8 @@ impl OuterLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::{eight, square};
     use crate::mooring::LinearMooring;
-    use crate::testing::{eight, square};
 
     fn motion(x: f64, y: f64, psi: f64) -> Motion {
         Motion {

@@ -4,32 +4,10 @@
 mod support;
 
 use clarabel::solver::SolverStatus;
+use mooring::fixtures::{eight, square};
 use mooring::{AllocationParams, Allocator};
-use physics::{CableGeometry, Pose};
+use physics::Pose;
 use support::clarabel_qp;
-
-fn square() -> Vec<CableGeometry> {
-    [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
-        .iter()
-        .map(|&(sx, sy)| CableGeometry {
-            anchor: [2.0 * sx, 2.0 * sy],
-            fairlead: [0.25 * sx, 0.25 * sy],
-        })
-        .collect()
-}
-
-fn eight() -> Vec<CableGeometry> {
-    let mut c = Vec::new();
-    for &(sx, sy) in &[(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
-        for anchor in [[2.0 * sx, sy], [sx, 2.0 * sy]] {
-            c.push(CableGeometry {
-                anchor,
-                fairlead: [0.25 * sx, 0.25 * sy],
-            });
-        }
-    }
-    c
-}
 
 struct Rng(u64);
 impl Rng {

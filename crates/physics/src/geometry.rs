@@ -98,14 +98,15 @@ mod tests {
     use super::*;
 
     fn square() -> Vec<CableGeometry> {
-        // four winches at the corners of a 4 m square, fairleads at ±0.25 m
-        [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
+        // four winches at the corners of a 4 m square, fairleads at ±0.25 m: the lab's
+        // layout with radial cables
+        let g: Vec<CableGeometry> = crate::platform::lab_winches_with(4, 0.0)
             .iter()
-            .map(|&(sx, sy)| CableGeometry {
-                anchor: [2.0 * sx, 2.0 * sy],
-                fairlead: [0.25 * sx, 0.25 * sy],
-            })
-            .collect()
+            .map(|w| w.geometry)
+            .collect();
+        assert_eq!(g[0].anchor, [2.0, 2.0]);
+        assert_eq!(g[2].fairlead, [-0.25, -0.25]);
+        g
     }
 
     #[test]
