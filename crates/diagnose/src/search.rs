@@ -779,9 +779,19 @@ pub fn diagnose(
     let servo = servo_stage(rec, &am, &bounds, opts.blocks);
     progress(0.85);
 
+    // ---- the force channel's timing: with the shaft between rows rebuilt from the
+    // servo model, the shaft timing coefficient is the servo delay's change (below a
+    // row, where the servo stage cannot place it); it takes precedence when it is found
+    let timing = force_timing(
+        &mut ctx, &placed, &final_fit, &boots, &cols, &sig, &am, &mut rng,
+    );
+    let servo_named = servo.named.filter(|_| !matches!(timing, Ok(Some(_))));
     let mut corrected = corrected_tx;
-    if let Some(tau) = servo.named {
+    if let Some(tau) = servo_named {
         corrected.effects.servo_delay = Some(ServoDelay { tau });
+    }
+    if let Ok(Some(t)) = &timing {
+        corrected.effects.servo_delay = Some(ServoDelay { tau: t.tau });
     }
 
     // ---- re-simulate with the corrected model
@@ -837,7 +847,27 @@ pub fn diagnose(
             sentence,
         });
     }
-    if let Some(tau) = servo.named {
+    if let Ok(Some(t)) = &timing {
+        effects.push(Finding {
+            id: EffectId::ServoDelay.as_str().into(),
+            params: BTreeMap::from([("tau".to_string(), t.tau)]),
+            ci: BTreeMap::from([("tau".to_string(), t.ci)]),
+            stage: "transmission".into(),
+            rms_reduction: t.rel,
+            rms_contribution: t.rms,
+            decoy_margin: t.margin,
+            windows: windows_of(&t.contrib, &rec.t, &bounds, opts.blocks),
+            state_region: "wherever the shaft moves".into(),
+            sentence: format!(
+                "The drive lags its command by {:.3} ms, not the model's {:.3} ms: seen in the force, whose load cell filter responds to where inside a row interval each shaft step happened (the shaft between rows rebuilt from the held command through the model's delay); it adds {:.4} N RMS to the force and removes {:.1} % of the residual RMS. The force alone cannot tell this from a sampling skew between the shaft encoder and the load cell (see `confounded`).",
+                1e3 * t.tau,
+                1e3 * am.servo_delay(),
+                t.rms,
+                100.0 * t.rel
+            ),
+        });
+    }
+    if let Some(tau) = servo_named {
         effects.push(Finding {
             id: EffectId::ServoDelay.as_str().into(),
             params: BTreeMap::from([("tau".to_string(), tau)]),
@@ -860,15 +890,30 @@ pub fn diagnose(
             cv_gain: *g,
         })
         .collect();
-    if servo.named.is_none() {
+    if servo.named.is_none() && !matches!(timing, Ok(Some(_))) {
         rejected.push(Rejection {
             id: EffectId::ServoDelay.as_str().into(),
-            reason: servo.reason.clone(),
-            cv_gain: 0.0,
+            reason: match &timing {
+                Err((why, _)) => format!("{}; force-channel timing: {why}", servo.reason),
+                Ok(_) => servo.reason.clone(),
+            },
+            cv_gain: match &timing {
+                Err((_, g)) => *g,
+                Ok(_) => 0.0,
+            },
         });
     }
     // ---- confounded pairs
-    let confounded = confounded_pairs(&ctx, &placed, &cands, &cols, rec, &sig, &am);
+    let mut confounded = confounded_pairs(&ctx, &placed, &cands, &cols, rec, &sig, &am);
+    if matches!(timing, Ok(Some(_))) {
+        // the same column: a shaft delay and a sampling skew of the shaft encoder
+        confounded.push(Confounded {
+            named: EffectId::ServoDelay.as_str().into(),
+            alternative: "encoder_sampling_skew".into(),
+            correlation: 1.0,
+            experiment: experiment("servo_delay", "encoder_sampling_skew"),
+        });
+    }
     // ---- detection limit
     let resid_rms_final = (final_fit.sse / n as f64).sqrt();
     let mut per_effect = BTreeMap::new();
@@ -944,7 +989,7 @@ pub fn diagnose(
         rms_before,
         rms_after,
         servo_rms_before: servo.rms_before,
-        servo_rms_after: if servo.named.is_some() {
+        servo_rms_after: if servo_named.is_some() {
             servo.rms_after
         } else {
             servo.rms_before
@@ -972,6 +1017,115 @@ pub fn diagnose(
             ],
         },
     }
+}
+
+/// A servo delay change found in the force channel's timing.
+struct ForceTiming {
+    tau: f64,
+    ci: [f64; 2],
+    rel: f64,
+    rms: f64,
+    margin: f64,
+    contrib: Vec<f64>,
+}
+
+/// Tests the shaft timing nuisance as a servo delay change, like every other term: it
+/// must reduce the held-out residual by the practical floor, beat its block-sign-flipped
+/// decoys and leave a physical delay; its interval is the block bootstrap's. `Ok(None)`:
+/// not applicable (the shaft is not rebuilt between rows, the timing is not separable
+/// from damping, or a backlash is named, whose own column keeps the row timing);
+/// `Err`: tested and rejected (why, held-out gain).
+#[allow(clippy::too_many_arguments)]
+fn force_timing(
+    ctx: &mut Ctx,
+    placed: &[Placed],
+    full: &fit::Fit,
+    boots: &[Vec<f64>],
+    cols: &[Vec<f64>],
+    sig: &Signals,
+    am: &physics::ActuatorModel,
+    rng: &mut dsp::Rng,
+) -> Result<Option<ForceTiming>, (String, f64)> {
+    if !sig.shaft_between_rows
+        || ctx.nuisance.is_empty()
+        || placed.iter().any(|p| p.backlash.is_some())
+    {
+        return Ok(None);
+    }
+    let opts = ctx.opts;
+    let nuisance = std::mem::take(&mut ctx.nuisance);
+    let without = ctx.fit(placed);
+    let dg_plain = (0..opts.decoys)
+        .filter_map(|_| {
+            let pat = fit::flip_pattern(ctx.base.len(), opts.flip_groups, rng);
+            let (mut d, b) = ctx.design(placed);
+            let w = without.as_ref()?;
+            d.regs.push(Term {
+                var: col::SKEW,
+                gate: 0,
+                flip: Some(pat),
+            });
+            Some(w.sse - fit::sse(&ctx.grams(b), &d)?)
+        })
+        .fold(0.0f64, f64::max);
+    ctx.nuisance = nuisance;
+    let Some(without) = without else {
+        return Ok(None);
+    };
+    let dg_host = (0..opts.decoys)
+        .filter_map(|_| {
+            let pat = fit::flip_pattern(ctx.base.len(), opts.flip_groups, rng);
+            let (mut d, b) = ctx.design(placed);
+            d.regs.push(Term {
+                var: col::SKEW,
+                gate: 0,
+                flip: Some(pat),
+            });
+            Some(full.sse - fit::sse(&ctx.grams(b), &d)?)
+        })
+        .fold(0.0f64, f64::max);
+    let cv_gain = (without.cv - full.cv) / without.cv;
+    if cv_gain < opts.floor {
+        return Err((
+            format!(
+                "reduces the held-out residual by only {:.2} % (< {:.0} %: below the practical floor)",
+                100.0 * cv_gain,
+                100.0 * opts.floor
+            ),
+            cv_gain,
+        ));
+    }
+    let gain = without.sse - full.sse;
+    let max_d = dg_host.max(0.5 * dg_plain);
+    let thr = opts.decoy_factor * max_d;
+    if gain <= thr {
+        return Err((
+            format!(
+                "does not beat its decoys: gain {:.3e} N² vs {}× the largest gain {:.3e} N² of {} block-sign-flipped copies of itself",
+                gain, opts.decoy_factor, max_d, opts.decoys
+            ),
+            cv_gain,
+        ));
+    }
+    let tau_m = am.servo_delay();
+    let beta = full.beta[0];
+    let tau = tau_m + beta;
+    if tau < 0.0 {
+        return Err((
+            format!("the fitted delay {:.3} ms is unphysical", 1e3 * tau),
+            cv_gain,
+        ));
+    }
+    let iv = fit::interval(boots.iter().map(|b| tau_m + b[0]).collect());
+    let contrib: Vec<f64> = cols[col::SKEW].iter().map(|c| beta * c).collect();
+    Ok(Some(ForceTiming {
+        tau,
+        ci: [iv.0, iv.1],
+        rel: 1.0 - (full.sse / without.sse).max(0.0).sqrt(),
+        rms: dsp::rms(&contrib),
+        margin: gain / max_d.max(1e-300),
+        contrib,
+    }))
 }
 
 /// Maps `f` over `xs` on two threads.
@@ -1633,6 +1787,8 @@ fn experiment(a: &str, b: &str) -> String {
         "hold the end effector fixed and reverse the shaft slowly: backlash shows a force plateau over a shaft travel of b with the drum still, friction needs the drum to move".into()
     } else if pair("viscous_damping", "encoder_sampling_skew") {
         "turn the drum at several constant speeds with the spring end held and compare: damping is a real force ∝ θ̇w, an encoder sampling skew is an apparent deflection k·δ·θ̇w that disappears when both encoders are latched on one hardware clock".into()
+    } else if pair("servo_delay", "encoder_sampling_skew") {
+        "command a few slow steps with the drum held and log the drive's own position timestamps (or latch the shaft encoder and the load cell on one hardware clock): a servo delay moves the shaft step after the command, a sampling skew only moves where the shaft sample is read".into()
     } else if pair("coulomb_friction", "stribeck_friction") {
         "run slow constant-speed ramps at several speeds (0.02 to 1 rad/s): Coulomb friction is the same at every speed, Stribeck friction falls off above v_st".into()
     } else if pair("angle_dependent_moment", "second_harmonic_moment")

@@ -63,7 +63,7 @@ pub fn stribeck_column(rec: &Recording, am: &ActuatorModel, s: &Signals, v: f64)
     let c: Vec<f64> = (0..rec.len())
         .map(|i| -r0 / am.radius(rec.theta_w[i], rec.f[i]) * stribeck_shape(s.wd[i], v))
         .collect();
-    s.chain.apply(&c, s.dt)
+    s.filter(&c)
 }
 
 /// Signals derived from the recording and the model.
@@ -89,6 +89,10 @@ pub struct Signals {
     pub resid: Vec<f64>,
     /// The load cell chain applied to the model terms.
     pub chain: crate::model::SensorChain,
+    /// Whether the model force has the shaft between rows rebuilt from the servo model
+    /// ([`filter_shaft_between_rows`]): then the `col::SKEW` coefficient is the servo
+    /// delay's change (or an encoder sampling skew; the force cannot tell them apart).
+    pub shaft_between_rows: bool,
 }
 
 /// The zero-phase smoothing cut-off for the drum derivatives [Hz] at sample rate `fs`.
@@ -137,6 +141,26 @@ pub fn backlash(theta_s: &[f64], b: f64) -> Vec<f64> {
 }
 
 impl Signals {
+    /// Filter steps per row of the load cell chain on the model terms: the servo's
+    /// delay line steps when the shaft is rebuilt between rows, else one.
+    pub fn substeps(&self) -> usize {
+        if self.shaft_between_rows {
+            servo_substeps(self.dt).unwrap_or(1)
+        } else {
+            1
+        }
+    }
+
+    /// The load cell chain on a model term, as on the model force: between rows (the
+    /// term linear between them) when the shaft is rebuilt there, else [`crate::model::SensorChain::apply`].
+    pub fn filter(&self, x: &[f64]) -> Vec<f64> {
+        if self.shaft_between_rows {
+            filter_between_rows(x, &self.chain, self.dt, self.substeps())
+        } else {
+            self.chain.apply(x, self.dt)
+        }
+    }
+
     /// Runs the transmission stage of `model` on the recording: smoothing of θw,
     /// derivatives, the model force through eq. (5) and the load cell delay.
     pub fn new(rec: &Recording, model: &ModelFile) -> Signals {
@@ -170,7 +194,15 @@ impl Signals {
         let chain = model.sensor_chain();
         let f_raw = f_model;
         let gain = shaft_gain(rec, &am);
-        let f_model = chain.apply_held(&f_raw, &spring, &gain, held_since(rec, &am), dt);
+        let between = match am.effects.backlash {
+            None => {
+                filter_shaft_between_rows(rec, &chain, &f_raw, &spring, &gain, am.servo_delay())
+            }
+            Some(_) => None,
+        };
+        let shaft_between_rows = between.is_some();
+        let f_model = between
+            .unwrap_or_else(|| chain.apply_held(&f_raw, &spring, &gain, held_since(rec, &am), dt));
         let resid = rec.f.iter().zip(&f_model).map(|(f, m)| f - m).collect();
         Signals {
             dt,
@@ -183,6 +215,7 @@ impl Signals {
             f_model,
             resid,
             chain,
+            shaft_between_rows,
         }
     }
 
@@ -204,9 +237,13 @@ impl Signals {
             })
             .collect();
         let gain = shaft_gain(rec, &am);
-        model
-            .sensor_chain()
-            .apply_held(&f, &spring, &gain, held_since(rec, &am), rec.dt())
+        let chain = model.sensor_chain();
+        let between = match am.effects.backlash {
+            None => filter_shaft_between_rows(rec, &chain, &f, &spring, &gain, am.servo_delay()),
+            Some(_) => None,
+        };
+        between
+            .unwrap_or_else(|| chain.apply_held(&f, &spring, &gain, held_since(rec, &am), rec.dt()))
     }
 }
 
@@ -229,6 +266,153 @@ pub fn held_since(rec: &Recording, am: &ActuatorModel) -> Option<f64> {
     let tau = am.servo_delay();
     let m = hold_lag(tau, dt).max(1);
     Some((m as f64 * dt - tau).clamp(1e-6 * dt, dt))
+}
+
+/// The load cell filter run at `m` steps per row on `x` linear between the rows, read
+/// at the row times (the first row as the filter at rest there).
+pub fn filter_between_rows(
+    x: &[f64],
+    chain: &crate::model::SensorChain,
+    dt: f64,
+    m: usize,
+) -> Vec<f64> {
+    let Some(&x0) = x.first() else {
+        return Vec::new();
+    };
+    let Ok(mut f) = dsp::Butterworth::lowpass(chain.aa_order, chain.aa_cutoff, m as f64 / dt)
+    else {
+        return chain.apply(x, dt);
+    };
+    f.reset_to(x0);
+    let mut out = Vec::with_capacity(x.len());
+    out.push(x0);
+    for w in x.windows(2) {
+        let mut z = 0.0;
+        for p in 1..=m {
+            z = f.process(w[0] + p as f64 / m as f64 * (w[1] - w[0]));
+        }
+        out.push(z);
+    }
+    out
+}
+
+/// How many steps of the servo's delay line fall in one row interval: the model's
+/// servo delay is the simulator's `physics::DelayLine` at its physics rate, so the
+/// shaft between rows is rebuilt on that grid (when it divides the row interval).
+pub fn servo_substeps(dt: f64) -> Option<usize> {
+    let m = sim::paper::PHYSICS_RATE * dt;
+    let r = m.round();
+    (r >= 1.0 && (m - r).abs() < 1e-6 && r <= 64.0).then_some(r as usize)
+}
+
+/// The model force through the load cell on rows that sample a held command changing
+/// every whole number of rows (a DAQ phase-locked to the control cycle, the cycles at
+/// whole multiples of the cycle time on the recording's clock), with the shaft between
+/// the rows rebuilt from the servo model: the held command through a delay line of
+/// `tau` (as `physics::DelayLine`); the rest of the force linear between rows. The
+/// filter runs at the delay line's rate and is read at the row times, as the load cell
+/// is sampled by the DAQ. A servo delay other than `tau` then shows in the residual as
+/// the `col::SKEW` term with coefficient `Δτ` (to first order: within about a row).
+/// `None` when the recording is not of that form, or when the rebuilt shaft is not the
+/// measured one within a row of shift (a larger change is the servo stage's to find):
+/// then [`crate::model::SensorChain::apply_held`].
+pub fn filter_shaft_between_rows(
+    rec: &Recording,
+    chain: &crate::model::SensorChain,
+    f_raw: &[f64],
+    shaft: &[f64],
+    gain: &[f64],
+    tau: f64,
+) -> Option<Vec<f64>> {
+    let Hold::Sampled { rows_per_change } = Hold::detect(&rec.theta_c) else {
+        return None;
+    };
+    let r = rows_per_change.round();
+    let n = rec.len();
+    let dt = rec.dt();
+    let m = servo_substeps(dt)?;
+    if r < 2.0 || (rows_per_change - r).abs() > 0.01 || chain.aa_order == 0 || n < 2 {
+        return None;
+    }
+    let period = r * dt;
+    let t0 = rec.t[0];
+    let eps = 1e-6 * dt;
+    // every command change must lie in a row interval holding a cycle boundary
+    let mut bad = 0usize;
+    let mut changes = 0usize;
+    for j in 1..n {
+        if rec.theta_c[j] != rec.theta_c[j - 1] {
+            changes += 1;
+            let k = ((rec.t[j] + eps) / period).floor();
+            if k * period <= rec.t[j - 1] + eps {
+                bad += 1;
+            }
+        }
+    }
+    if changes < 10 || bad * 100 > changes {
+        return None;
+    }
+    let h = dt / m as f64;
+    let mut f = dsp::Butterworth::lowpass(chain.aa_order, chain.aa_cutoff, 1.0 / h).ok()?;
+    // the command in force at time x: the one the first row at or after its cycle start shows
+    let held = |x: f64| -> f64 {
+        let b = ((x + eps) / period).floor() * period;
+        let j = ((b - t0) / dt - 1e-6).ceil();
+        if j <= 0.0 {
+            rec.theta_c[0]
+        } else {
+            rec.theta_c[(j as usize).min(n - 1)]
+        }
+    };
+    let back = (tau.max(0.0) / h - 1.0).max(0.0);
+    let bi = back.floor() as usize;
+    let frac = back - bi as f64;
+    let len = bi + 2;
+    let mut buf = vec![rec.theta_c[0]; len];
+    let mut head = 0usize;
+    let mut line = |x: f64| -> f64 {
+        head = (head + 1) % len;
+        buf[head] = x;
+        let a = buf[(head + len - bi) % len];
+        if frac == 0.0 {
+            a
+        } else {
+            a + frac * (buf[(head + len - bi - 1) % len] - a)
+        }
+    };
+    // the model shaft at the sub-steps: sub-step q covers [t0 − dt + q·h, t0 − dt + (q+1)·h),
+    // row j's interval (t_{j−1}, t_j] is sub-steps j·m .. (j+1)·m − 1
+    let y: Vec<f64> = (0..(n * m + m))
+        .map(|q| line(held(t0 - dt + q as f64 * h)))
+        .collect();
+    let at_row = |j: usize| y[(j + 1) * m - 1];
+    // consistent with the measured shaft: its samples are the model's, shifted by at most
+    // one row (a larger change is the servo stage's to find)
+    let steps: f64 = (1..n).map(|j| (shaft[j] - shaft[j - 1]).powi(2)).sum();
+    let mis = |s: isize| -> f64 {
+        (1..n - 1)
+            .map(|j| (shaft[j] - at_row((j as isize + s) as usize)).powi(2))
+            .sum()
+    };
+    let best = mis(-1).min(mis(0)).min(mis(1));
+    if !(steps > 0.0 && best < 0.25 * steps) {
+        return None;
+    }
+    let mut out = Vec::with_capacity(n);
+    f.reset_to(f_raw[0]);
+    out.push(f_raw[0]);
+    let smooth = |i: usize| f_raw[i] - gain[i] * shaft[i];
+    for j in 1..n {
+        let mut z = 0.0;
+        for p in 1..=m {
+            let a = p as f64 / m as f64;
+            let sm = smooth(j - 1) + a * (smooth(j) - smooth(j - 1));
+            let g = gain[j - 1] + a * (gain[j] - gain[j - 1]);
+            z = f.process(sm + g * y[j * m + p - 1]);
+        }
+        out.push(z);
+    }
+    Some(out)
 }
 
 /// The base column values of the candidate terms at every row, through the load cell
@@ -262,7 +446,7 @@ pub fn columns(rec: &Recording, am: &ActuatorModel, s: &Signals) -> Vec<Vec<f64>
         }
     }
     for v in c.iter_mut() {
-        *v = s.chain.apply(v, s.dt);
+        *v = s.filter(v);
     }
     c
 }
@@ -395,14 +579,20 @@ pub fn z_rows_grid(
         .collect();
     let nb = grid.len();
     let fs = 1.0 / s.dt;
+    // as the model force: the filter between rows when the shaft is rebuilt there
+    let sub = s.substeps();
     let use_filter = s.chain.aa_order > 0 && s.chain.aa_cutoff < 0.45 * fs;
     let mut filters: Vec<Option<dsp::Butterworth>> = (0..nb)
         .map(|_| {
             use_filter
-                .then(|| dsp::Butterworth::lowpass(s.chain.aa_order, s.chain.aa_cutoff, fs).ok())
+                .then(|| {
+                    dsp::Butterworth::lowpass(s.chain.aa_order, s.chain.aa_cutoff, fs * sub as f64)
+                        .ok()
+                })
                 .flatten()
         })
         .collect();
+    let mut prev_raw = vec![0.0; nb];
     for f in filters.iter_mut().flatten() {
         f.reset_to(0.0);
     }
@@ -436,7 +626,15 @@ pub fn z_rows_grid(
             }
             let raw = gain[i] * (*e - base[i]);
             let z = match &mut filters[k] {
-                Some(f) => f.process(raw),
+                Some(f) => {
+                    let mut z = 0.0;
+                    for q in 1..=sub {
+                        let a = q as f64 / sub as f64;
+                        z = f.process(prev_raw[k] + a * (raw - prev_raw[k]));
+                    }
+                    prev_raw[k] = raw;
+                    z
+                }
                 None if lag > 0 => {
                     let h = &mut hist[k];
                     let slot = i % (lag + 1);
@@ -473,7 +671,7 @@ pub fn backlash_column(rec: &Recording, am: &ActuatorModel, s: &Signals, b: f64)
             sc * am.k_theta_r_at(rec.t[i]) * (se[i] - base[i])
         })
         .collect();
-    s.chain.apply(&z, s.dt)
+    s.filter(&z)
 }
 
 /// How the recorded `θc` stands for the command the drive holds (zero-order hold).
@@ -653,6 +851,86 @@ mod tests {
             servo_output(&rec, Hold::Cycle, 0.0062)[100],
             rec.theta_c[98]
         );
+    }
+
+    /// A DAQ log as the simulator makes one: physics at 2400 Hz, the command held over
+    /// 5 ms cycles from t = 0, the shaft through `physics::DelayLine` of `tau`, the
+    /// force `k·θs` through the 200 Hz load cell filter at the physics rate, every
+    /// second physics step sampled (`phase` 0 or 1) at 1200 Hz.
+    fn daq(tau: f64, phase: usize) -> (Recording, Vec<f64>) {
+        let hp = 1.0 / sim::paper::PHYSICS_RATE;
+        let k = 20.0;
+        let mut line = physics::DelayLine::new(tau, hp, 0.0).unwrap();
+        let mut lc = dsp::Butterworth::lowpass(2, 200.0, 1.0 / hp).unwrap();
+        lc.reset_to(0.0);
+        let cmd = |c: usize| {
+            let t = c as f64 * 0.005;
+            (3.0 * t).sin() + 0.2 * (11.0 * t).cos() - 0.2
+        };
+        let mut r = Recording::default();
+        let mut gain = Vec::new();
+        for step in 0..(2 * 1200 * 2) {
+            let applied = cmd(step / 12);
+            let th = line.step(applied);
+            let f = lc.process(k * th);
+            if (step + 2 - phase).is_multiple_of(2) {
+                r.t.push((step + 1) as f64 * hp);
+                r.theta_c.push(cmd((step + 1) / 12));
+                r.theta_s.push(th);
+                r.theta_w.push(0.0);
+                r.f.push(f);
+                r.f_c.push(0.0);
+                gain.push(k);
+            }
+        }
+        (r, gain)
+    }
+
+    #[test]
+    fn the_shaft_between_rows_from_the_servo_model_reproduces_the_load_cell_and_shows_a_delay_change(
+    ) {
+        let chain = crate::model::SensorChain::default();
+        for phase in [0, 1] {
+            let (rec, gain) = daq(0.0062, phase);
+            let raw: Vec<f64> = (0..rec.len()).map(|i| gain[i] * rec.theta_s[i]).collect();
+            let err = |m: &[f64]| -> f64 {
+                let e: Vec<f64> = rec.f.iter().zip(m).skip(50).map(|(a, b)| a - b).collect();
+                dsp::rms(&e)
+            };
+            let rebuilt =
+                filter_shaft_between_rows(&rec, &chain, &raw, &rec.theta_s, &gain, 0.0062)
+                    .expect("a phase-locked DAQ log");
+            let rows = chain.apply(&raw, rec.dt());
+            // exact to rounding with the model's delay; the row staircase is off
+            assert!(err(&rebuilt) < 1e-9, "phase {phase}: {}", err(&rebuilt));
+            assert!(err(&rows) > 1e-3, "phase {phase}: {}", err(&rows));
+            // a delay 0.17 ms longer: the residual is that change times the timing column
+            let (late, _) = daq(0.0062 + 1.7e-4, phase);
+            let resid: Vec<f64> = late.f.iter().zip(&rebuilt).map(|(a, b)| a - b).collect();
+            let sd = dsp::derivative(&late.theta_s, late.dt());
+            let skew: Vec<f64> =
+                chain.apply(&sd.iter().map(|v| -20.0 * v).collect::<Vec<_>>(), late.dt());
+            let (mut sxy, mut sxx) = (0.0, 0.0);
+            for i in 50..resid.len() {
+                sxy += skew[i] * resid[i];
+                sxx += skew[i] * skew[i];
+            }
+            let delta = sxy / sxx;
+            assert!(
+                (delta - 1.7e-4).abs() < 0.3 * 1.7e-4,
+                "phase {phase}: {delta}"
+            );
+            // a change of two rows is the servo stage's: not rebuilt
+            let (far, g) = daq(0.0062 + 2.0 / 1200.0, phase);
+            let raw: Vec<f64> = (0..far.len()).map(|i| g[i] * far.theta_s[i]).collect();
+            assert!(
+                filter_shaft_between_rows(&far, &chain, &raw, &far.theta_s, &g, 0.0062).is_none()
+            );
+        }
+        // one row per control cycle is not of that form
+        let rec = per_cycle(0.0062, 0.0004);
+        let z = vec![0.0; rec.len()];
+        assert!(filter_shaft_between_rows(&rec, &chain, &z, &rec.theta_s, &z, 0.0062).is_none());
     }
 
     #[test]

@@ -115,3 +115,44 @@ fn concealed_in_coloured_noise_or_mixed_or_late_it_is_still_found() {
         }
     }
 }
+
+#[test]
+fn a_servo_delay_change_below_a_row_is_named_from_the_force_timing_at_both_daq_phases() {
+    let c = calibrate(60.0);
+    let case = plain(EffectId::ServoDelay, 0.3);
+    // seeds 1 and 2 sample the physics at the two DAQ phases
+    for seed in 1..=2 {
+        let (rec, truth) = make_recording(&case, seed, &c);
+        let d = diagnosis_of(&rec);
+        let f = d
+            .effects
+            .iter()
+            .find(|e| e.id == "servo_delay")
+            .unwrap_or_else(|| panic!("seed {seed}: {:#?}", d.rejected));
+        assert_eq!(f.stage, "transmission", "seed {seed}");
+        let e = param_error(EffectId::ServoDelay, &truth, &d).unwrap();
+        assert!(e <= 0.3, "seed {seed}: error {e}");
+        let tau = truth.servo_delay();
+        let ci = f.ci["tau"];
+        assert!(
+            ci[0] < ci[1] && ci[1] - ci[0] < 0.5 * (tau - 0.0062),
+            "{ci:?}"
+        );
+        assert!(d.effects.len() == 1, "seed {seed}: {:?}", d.effects);
+        assert!(
+            d.confounded
+                .iter()
+                .any(|p| p.named == "servo_delay" && p.alternative == "encoder_sampling_skew"),
+            "{:?}",
+            d.confounded
+        );
+        assert_eq!(
+            d.corrected.effects.servo_delay.map(|s| s.tau),
+            Some(f.params["tau"])
+        );
+    }
+}
+
+fn diagnosis_of(rec: &diagnose::Recording) -> diagnose::Diagnosis {
+    diagnose::diagnose(rec, &nominal_model(), &Options::default(), &mut |_| {})
+}
