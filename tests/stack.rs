@@ -259,3 +259,69 @@ fn a_killed_logger_is_restarted_into_a_new_segment() {
     assert!(b.last >= 790, "the new segment runs to the end: {b:?}");
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
 }
+
+#[test]
+fn a_model_the_discrepancy_tool_wrote_runs_in_the_basin_and_then_fits_it() {
+    let sb = Sandbox::new("stk_model");
+    let cfg = deployment(&sb, "d.toml", &[]);
+    let ok = |out: std::process::Output| {
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(out.status.success(), "{text}");
+        text
+    };
+    let path = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    // a run of the paper's winch, diagnosed against the bare nominal model
+    let (a, csv_a) = (sb.path("a.wlog"), sb.path("csv_a"));
+    sb.up(&cfg, &a, &[]);
+    ok(sb.winch(&["export", &path(&a), "--csv", &path(&csv_a)]));
+    let nominal = sb.path("nominal.toml");
+    std::fs::write(
+        &nominal,
+        "[actuator]\nk_theta_r = 8.235\ntheta_0 = 0.30\ntau_cs = 0.0062\nr0 = 0.06\n",
+    )
+    .unwrap();
+    let corrected = sb.path("corrected.toml");
+    let csv = path(&csv_a.join("winch0.csv"));
+    ok(sb.winch(&[
+        "diagnose",
+        &csv,
+        "--model",
+        &path(&nominal),
+        "--write-model",
+        &path(&corrected),
+        "--quiet",
+    ]));
+    let model = std::fs::read_to_string(&corrected).unwrap();
+    assert!(model.contains("[effects.coulomb_friction]"), "{model}");
+    // the corrected model appended to the deployment is the basin's winch: a run of
+    // it, diagnosed against it, leaves nothing to name
+    let run = sb.path("run.toml");
+    std::fs::write(&run, std::fs::read_to_string(&cfg).unwrap() + &model).unwrap();
+    let (b, csv_b) = (sb.path("b.wlog"), sb.path("csv_b"));
+    sb.up(&run, &b, &[]);
+    ok(sb.winch(&["export", &path(&b), "--csv", &path(&csv_b)]));
+    let json = sb.path("b.json");
+    let csv = path(&csv_b.join("winch0.csv"));
+    ok(sb.winch(&[
+        "diagnose",
+        &csv,
+        "--model",
+        &path(&corrected),
+        "--json",
+        &path(&json),
+        "--quiet",
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["effects"].as_array().map(|e| e.len()), Some(0), "{v}");
+    // the log's header has the winch the basin ran
+    let header = runlog::read(&b).unwrap().deployment;
+    assert!(
+        header.contains("[effects.coulomb_friction]"),
+        "the log records the winch it ran"
+    );
+}

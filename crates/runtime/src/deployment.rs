@@ -289,6 +289,15 @@ pub struct Deployment {
     /// Moored platform: the force allocation (`[allocation]`, default the lab's).
     #[serde(default)]
     pub allocation: Option<mooring::AllocationParams>,
+    /// The rig's force-controlled winch as the simulated basin has it, in the
+    /// discrepancy tool's model-file form (`[actuator]`, `[effects.<id>]`; default
+    /// the paper's winch with its effects). A model `winch diagnose --write-model`
+    /// wrote runs by appending it to a rig deployment.
+    #[serde(default)]
+    pub actuator: Option<physics::ActuatorParams>,
+    /// The effects of that winch (`[effects.<id>]`, with `[actuator]`).
+    #[serde(default)]
+    pub effects: Option<physics::Effects>,
 }
 
 impl Deployment {
@@ -381,6 +390,12 @@ impl Deployment {
                     format!("{n} winches; 1 to {} are supported", msgs::MAX_WINCHES),
                 ));
             }
+            if self.actuator.is_some() || self.effects.is_some() {
+                return Err(bad(
+                    "actuator",
+                    "[actuator] and [effects] set the rig's winch; the lab's winches take theirs in [[winch]]".into(),
+                ));
+            }
             self.check_outer_loop()
                 .map_err(|(key, reason)| bad(&key, reason))?;
             sim::LabPlant::new(&self.lab_scenario()).map_err(|e| bad("world", e.to_string()))?;
@@ -396,6 +411,15 @@ impl Deployment {
                     "[platform], [waves], [[winch]], [mooring] and [allocation] need preset = \"moored-platform\"".into(),
                 ));
             }
+            if self.effects.is_some() && self.actuator.is_none() {
+                return Err(bad(
+                    "effects",
+                    "[effects.<id>] describe the winch of an [actuator] table: give both".into(),
+                ));
+            }
+            sc.actuator
+                .validate()
+                .map_err(|e| bad("actuator", e.to_string()))?;
             sim::Plant::new(&sc).map_err(|e| bad("world", e.to_string()))?;
         }
         control::Estimator::new(sc.estimator).map_err(|e| bad("estimator", e.to_string()))?;
@@ -610,6 +634,13 @@ impl Deployment {
         }
         s.estimator.offline.beta_m = self.estimator.beta_m;
         s.controller.mu = self.controller.mu;
+        if let Some(actuator) = self.actuator {
+            // the basin's winch only: the estimator and controller keep what they know
+            s.actuator = physics::ActuatorModel {
+                actuator,
+                effects: self.effects.unwrap_or_default(),
+            };
+        }
         s
     }
 }
@@ -637,6 +668,40 @@ kind = "eq21"
 max_step = 0.5
 max_rate = 100.0
 "#;
+
+    #[test]
+    fn a_model_file_appended_to_a_rig_deployment_is_the_basins_winch() {
+        let model = "[actuator]\nk_theta_r = 8.0\ntheta_0 = 0.25\ntau_cs = 0.007\nr0 = 0.06\n[effects.coulomb_friction]\nc_s = 0.05\n";
+        let d = Deployment::parse(&format!("{GOOD}{model}"), "run.toml").unwrap();
+        let sc = d.scenario();
+        assert_eq!(sc.actuator.actuator.k_theta_r, 8.0);
+        assert_eq!(sc.actuator.actuator.tau_cs, 0.007);
+        assert_eq!(
+            sc.actuator.effects.coulomb_friction.map(|c| c.c_s),
+            Some(0.05)
+        );
+        // only what the model lists: the paper's other effects are gone
+        assert!(sc.actuator.effects.angle_dependent_moment.is_none());
+        // the estimator keeps the nominal parameters it knows
+        let plain = Deployment::parse(GOOD, "good.toml").unwrap().scenario();
+        assert_eq!(sc.estimator, plain.estimator);
+        assert!(plain.actuator.effects.angle_dependent_moment.is_some());
+        // effects without their winch, and a bad parameter, name their key
+        let e = Deployment::parse(
+            &format!("{GOOD}[effects.coulomb_friction]\nc_s = 0.05\n"),
+            "x.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("effects") && e.contains("x.toml"), "{e}");
+        let e = Deployment::parse(
+            &format!("{GOOD}{}", model.replace("c_s = 0.05", "c_s = -1.0")),
+            "x.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("coulomb_friction.c_s"), "{e}");
+    }
 
     #[test]
     fn a_good_file_builds_its_scenario() {
