@@ -389,6 +389,17 @@ impl SwapMsg {
     /// The new generation has worked through its backlog: it publishes cycle
     /// `stamp` on as the inputs come, and the old one stops publishing there.
     pub const CAUGHT_UP: u8 = 3;
+
+    /// A message of `kind` about cycle `stamp`, from generation `from` to `to`.
+    pub fn new(kind: u8, stamp: u64, from: u64, to: u64) -> Self {
+        SwapMsg {
+            stamp,
+            from_generation: from,
+            to_generation: to,
+            kind,
+            _pad: [0; 7],
+        }
+    }
 }
 
 /// The logger's progress (`log/ack`): every cycle up to `stamp` is written.

@@ -177,11 +177,6 @@ impl RunLog {
         self.rows_acc().missed()
     }
 
-    /// Release lateness of every cycle [µs] (realtime runs; zeros in lockstep).
-    pub fn lateness_us(&self) -> Vec<f64> {
-        self.rows_acc().lateness_us()
-    }
-
     /// Stamps of the first and last cycle, and gaps (missing cycles) between.
     pub fn span(&self) -> Option<Span> {
         let mut stamps: Vec<u64> = self
@@ -202,12 +197,6 @@ impl RunLog {
             .collect();
         Some(Span { first, last, gaps })
     }
-}
-
-/// The floating body's motion as CSV, one row per cycle that has it:
-/// `t,x,y,psi,u,v,r` (s, m, m, rad, m/s, m/s, rad/s); `None` when the log has none.
-pub fn motion_csv(log: &RunLog) -> Option<String> {
-    log.rows_acc().motion_csv()
 }
 
 /// Cycles past this are not gathered into rows (a stamp that large is no cycle of a
@@ -342,7 +331,8 @@ impl RowsAcc {
             .collect()
     }
 
-    /// The floating body's motion as CSV (see [`motion_csv`]).
+    /// The floating body's motion as CSV, one row per cycle that has it:
+    /// `t,x,y,psi,u,v,r` (s, m, m, rad, m/s, m/s, rad/s); `None` when the log has none.
     pub fn motion_csv(&self) -> Option<String> {
         let mut out = String::from("t,x,y,psi,u,v,r\n");
         let mut any = false;

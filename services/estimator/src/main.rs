@@ -131,13 +131,12 @@ fn run() -> Result<(), Fatal> {
             // ask (again: the old one may not see a request sent before it listened)
             if asked_at.is_none_or(|t| t.elapsed() > Duration::from_millis(100)) {
                 swap_tx
-                    .send(&SwapMsg {
-                        stamp: 0,
-                        from_generation: generation - 1,
-                        to_generation: generation,
-                        kind: SwapMsg::REQUEST,
-                        _pad: [0; 7],
-                    })
+                    .send(&SwapMsg::new(
+                        SwapMsg::REQUEST,
+                        0,
+                        generation - 1,
+                        generation,
+                    ))
                     .map_err(err)?;
                 asked_at = Some(Instant::now());
             }
@@ -217,13 +216,7 @@ fn run() -> Result<(), Fatal> {
                 let path = snapshot_path(i, generation, k);
                 record::snapshot::write(&path, &estimator).map_err(|e| err(e.to_string()))?;
                 swap_tx
-                    .send(&SwapMsg {
-                        stamp: k,
-                        from_generation: generation,
-                        to_generation: to,
-                        kind: SwapMsg::STATE_READY,
-                        _pad: [0; 7],
-                    })
+                    .send(&SwapMsg::new(SwapMsg::STATE_READY, k, generation, to))
                     .map_err(err)?;
                 tracing::info!(
                     "winch {i}: generation {generation} wrote its state of cycle {k} for generation {to}"
@@ -234,13 +227,12 @@ fn run() -> Result<(), Fatal> {
         if !announced && s_box.first_from(next).is_none() {
             // a new generation through its backlog: from `next` on it keeps up
             swap_tx
-                .send(&SwapMsg {
-                    stamp: next,
-                    from_generation: generation - 1,
-                    to_generation: generation,
-                    kind: SwapMsg::CAUGHT_UP,
-                    _pad: [0; 7],
-                })
+                .send(&SwapMsg::new(
+                    SwapMsg::CAUGHT_UP,
+                    next,
+                    generation - 1,
+                    generation,
+                ))
                 .map_err(err)?;
             tracing::info!("winch {i}: generation {generation} keeps up from cycle {next}");
             announced = true;
