@@ -141,7 +141,7 @@ fn a_killed_driver_leaves_the_drive_holding_and_its_successor_re_enables_it() {
     );
     let log = sb.path("run.wlog");
     let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
-    let label = "servo-driver[0]";
+    let label = "servo-driver[memory:can0]";
     let s = sb
         .wait_status(Duration::from_secs(30), |s| {
             s.processes

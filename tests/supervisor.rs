@@ -121,7 +121,7 @@ fn killed_and_hung_processes_are_restarted_within_a_second() {
     };
     assert_eq!(restarts("estimator[0]"), 1);
     assert_eq!(restarts("winch-controller[0]"), 1);
-    assert_eq!(restarts("servo-driver[0]"), 0);
+    assert_eq!(restarts("servo-driver[direct]"), 0);
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
 }
 

@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 /// Version of this contract; a process refuses a deployment that names another.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Most winches a deployment can have.
 pub const MAX_WINCHES: usize = 8;
@@ -56,7 +56,7 @@ pub struct Daq {
 
 /// A winch's sensor sample after acquisition (`winch/i/sensor`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::Sensor.v1")]
+#[type_name("winch::Sensor.v2")]
 #[repr(C)]
 pub struct Sensor {
     /// Cycle k.
@@ -70,7 +70,9 @@ pub struct Sensor {
     /// 1 if valid (finite, in range, fresh).
     pub valid: u8,
     /// Padding.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 3],
+    /// When sensor-acq sent it, after cycle k's release [µs] (see [`Tick::release_ns`]).
+    pub sent_us: f32,
 }
 
 impl Sensor {
@@ -87,7 +89,7 @@ impl Sensor {
 
 /// A winch's target force for cycle `stamp` (`winch/i/force_cmd`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::ForceCmd.v1")]
+#[type_name("winch::ForceCmd.v2")]
 #[repr(C)]
 pub struct ForceCmd {
     /// Cycle k.
@@ -96,11 +98,30 @@ pub struct ForceCmd {
     pub f_c: f64,
     /// f_c at the cycle's start, which the sensor sample of cycle k should show [N].
     pub f_c_at_sample: f64,
+    /// When the outer loop sent it, after cycle k's release [µs].
+    pub sent_us: f32,
+    /// Padding.
+    pub _pad: [u8; 4],
+}
+
+impl ForceCmd {
+    /// The target in force when the sample of cycle `k` was taken, from this
+    /// command: its own `f_c_at_sample` when it is cycle k's; the newest before k's,
+    /// its `f_c` (the target of its cycle, held since); with none before k's (a
+    /// process that started after they went out), the oldest after k's, its
+    /// `f_c_at_sample`. The estimator's rule in realtime and in a replay.
+    pub fn target_at_sample(&self, k: u64) -> f64 {
+        if self.stamp < k {
+            self.f_c
+        } else {
+            self.f_c_at_sample
+        }
+    }
 }
 
 /// The estimator's output for cycle `stamp` (`winch/i/estimate`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::Estimate.v1")]
+#[type_name("winch::Estimate.v2")]
 #[repr(C)]
 pub struct EstimateMsg {
     /// Cycle k.
@@ -136,7 +157,9 @@ pub struct EstimateMsg {
     /// 1 when the predictor is warm.
     pub warm: u8,
     /// Padding.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 3],
+    /// When the estimator sent it, after cycle k's release [µs].
+    pub sent_us: f32,
 }
 
 impl EstimateMsg {
@@ -165,7 +188,8 @@ impl EstimateMsg {
             monitored_theta_0: e.monitored_theta_0,
             monitored_beta_m: e.monitored_beta_m,
             warm: e.warm as u8,
-            _pad: [0; 7],
+            _pad: [0; 3],
+            sent_us: 0.0,
         }
     }
 
@@ -190,7 +214,7 @@ impl EstimateMsg {
 
 /// The controller's shaft command for cycle `stamp` (`winch/i/servo_cmd`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::ServoCmd.v1")]
+#[type_name("winch::ServoCmd.v2")]
 #[repr(C)]
 pub struct ServoCmd {
     /// Cycle k.
@@ -208,12 +232,14 @@ pub struct ServoCmd {
     /// 1 if the controller held its last command instead of computing one.
     pub held: u8,
     /// Padding.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 3],
+    /// When the controller sent it, after cycle k's release [µs].
+    pub sent_us: f32,
 }
 
 /// What the servo driver puts on the (fake) bus for a drive (`winch/i/bus_tx`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::DriveCmd.v1")]
+#[type_name("winch::DriveCmd.v2")]
 #[repr(C)]
 pub struct DriveCmd {
     /// Cycle k.
@@ -222,8 +248,13 @@ pub struct DriveCmd {
     pub theta_target: f64,
     /// 1 if the driver limited the command.
     pub limited: u8,
+    /// 1 if the controller's command of the cycle missed the bus (realtime): this is
+    /// the driver's own target (the watchdog's).
+    pub late: u8,
     /// Padding.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 2],
+    /// When the driver put it on the bus, after cycle k's release [µs].
+    pub sent_us: f32,
 }
 
 /// A drive's feedback on the bus (`winch/i/bus_rx`), and the driver's report of it
@@ -321,7 +352,7 @@ pub struct BusLoadMsg {
 
 /// The simulator's truth for a winch at a cycle (`winch/i/truth`, fake hardware only).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::Truth.v1")]
+#[type_name("winch::Truth.v2")]
 #[repr(C)]
 pub struct TruthMsg {
     /// Cycle k.
@@ -338,10 +369,19 @@ pub struct TruthMsg {
     /// [µs]; 0 in lockstep (wall-clock facts stay out of a lockstep log).
     pub release_lateness_us: f64,
     /// 1 if the master found no command for this cycle in time (lockstep deadline or
-    /// realtime miss).
+    /// realtime miss), or the drive's command was the driver's own because the
+    /// controller's missed the bus.
     pub missed: u8,
     /// Padding.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 3],
+    /// Realtime: when the drive's command of the cycle was put on the bus, after the
+    /// cycle's release [µs] (0 with none, and in lockstep).
+    pub bus_us: f32,
+    /// Realtime: when the bus slot of the cycle was due, after its release [µs]
+    /// (`realtime.bus_phase` of the cycle; 0 in lockstep).
+    pub slot_us: f32,
+    /// Padding.
+    pub _pad2: [u8; 4],
 }
 
 /// In a replay, which inputs a process consumes for cycle `stamp` (`winch/i/plan/...`):
@@ -409,6 +449,21 @@ impl SwapMsg {
 pub struct LogAck {
     /// Last cycle written.
     pub stamp: u64,
+}
+
+/// The logger's count of the samples of a topic it could not take (its queue
+/// overflowed between two of its reads): a log with one is incomplete, and the run
+/// that wrote it failed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DroppedMsg {
+    /// The cycle up to which the logger had written when it found the gap.
+    pub stamp: u64,
+    /// The entry's topic order ([`LogEntry::order_key`]'s second field).
+    pub topic: u8,
+    /// Its winch (0 for deployment-wide topics).
+    pub winch: u8,
+    /// Samples lost, at least.
+    pub count: u64,
 }
 
 /// A process's sign of life (`health/heartbeat`).
@@ -575,6 +630,8 @@ pub enum LogEntry {
     Truth(u8, TruthMsg),
     /// The floating body's measured motion (the lab).
     Motion(MotionMsg),
+    /// Samples the logger could not take.
+    Dropped(DroppedMsg),
 }
 
 impl LogEntry {
@@ -589,6 +646,7 @@ impl LogEntry {
             LogEntry::ServoState(_, m) => m.stamp,
             LogEntry::Truth(_, m) => m.stamp,
             LogEntry::Motion(m) => m.stamp,
+            LogEntry::Dropped(m) => m.stamp,
         }
     }
 
@@ -604,6 +662,7 @@ impl LogEntry {
             LogEntry::ServoState(i, _) => (5, *i),
             LogEntry::Truth(i, _) => (6, *i),
             LogEntry::Motion(_) => (7, 0),
+            LogEntry::Dropped(m) => (8, m.topic.saturating_mul(16).saturating_add(m.winch)),
         };
         (self.stamp(), topic, winch)
     }
@@ -619,6 +678,7 @@ impl LogEntry {
             LogEntry::ServoState(..) => topic::SERVO_STATE,
             LogEntry::Truth(..) => topic::TRUTH,
             LogEntry::Motion(_) => topic::MOTION,
+            LogEntry::Dropped(_) => "log/dropped",
         }
     }
 }
@@ -632,9 +692,9 @@ mod tests {
     fn type_names_are_fixed_and_versioned() {
         // processes built separately must agree on these
         unsafe {
-            assert_eq!(Sensor::type_name(), "winch::Sensor.v1");
-            assert_eq!(EstimateMsg::type_name(), "winch::Estimate.v1");
-            assert_eq!(ServoCmd::type_name(), "winch::ServoCmd.v1");
+            assert_eq!(Sensor::type_name(), "winch::Sensor.v2");
+            assert_eq!(EstimateMsg::type_name(), "winch::Estimate.v2");
+            assert_eq!(ServoCmd::type_name(), "winch::ServoCmd.v2");
         }
     }
 

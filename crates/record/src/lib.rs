@@ -92,6 +92,7 @@ mod frame;
 mod reader;
 pub mod runlog;
 pub mod snapshot;
+pub mod timing;
 mod writer;
 
 use serde::{Deserialize, Serialize};

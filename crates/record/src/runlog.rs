@@ -2,6 +2,7 @@
 //! (`t, θ_c, θ_s, θ_w, f, f_c`), the result figures, the CSV export, and what
 //! `winch log info` prints.
 
+use crate::timing::{LateStages, Stage};
 use crate::{Damage, LogReader, RecordError};
 use msgs::LogEntry;
 use std::collections::BTreeMap;
@@ -224,6 +225,7 @@ pub struct RowsAcc {
     missed: Vec<bool>,
     lateness: Vec<f64>,
     motion: Vec<Option<msgs::MotionMsg>>,
+    late: LateStages,
 }
 
 /// The row slot of winch `i` at cycle `k`.
@@ -246,6 +248,7 @@ fn slot<T: Clone>(v: &mut Vec<T>, k: u64, fill: T) -> Option<&mut T> {
 impl RowsAcc {
     /// Takes in one entry.
     pub fn add(&mut self, e: &LogEntry) {
+        self.late.add(e);
         match e {
             LogEntry::Tick(t) => {
                 if let Some(x) = slot(&mut self.times, t.stamp, f64::NAN) {
@@ -289,6 +292,16 @@ impl RowsAcc {
             }
             _ => {}
         }
+    }
+
+    /// Late cycles by the stage they are owed to, in chain order.
+    pub fn late_by_stage(&self) -> Vec<(Stage, u64)> {
+        self.late.by_stage()
+    }
+
+    /// Samples the logger could not take (its queues overflowed).
+    pub fn dropped(&self) -> u64 {
+        self.late.dropped()
     }
 
     /// The winches that have sensor samples.
@@ -401,6 +414,10 @@ pub struct RunSummary {
     pub missed: u64,
     /// Release lateness p50, p99 and max [µs].
     pub lateness_us: [f64; 3],
+    /// Late cycles by the stage they are owed to.
+    pub late_by_stage: Vec<(Stage, u64)>,
+    /// Samples the logger could not take: not 0, and the log is incomplete.
+    pub dropped: u64,
     /// Per winch.
     pub winches: Vec<WinchResult>,
 }
@@ -466,6 +483,8 @@ pub fn summarize_rows(acc: &RowsAcc) -> RunSummary {
         cycles,
         missed: acc.missed(),
         lateness_us: [q(0.5), q(0.99), late.last().copied().unwrap_or(0.0)],
+        late_by_stage: acc.late_by_stage(),
+        dropped: acc.dropped(),
         winches,
     }
 }
@@ -495,6 +514,7 @@ struct InfoAcc {
     t1: f64,
     missed: Vec<u64>,
     frames: u64,
+    late: LateStages,
 }
 
 impl InfoAcc {
@@ -508,6 +528,7 @@ impl InfoAcc {
 
     fn add(&mut self, e: &LogEntry) {
         self.frames += 1;
+        self.late.add(e);
         *self.topics.entry(e.topic()).or_default() += 1;
         match e {
             LogEntry::Sensor(i, _) => {
@@ -587,6 +608,17 @@ fn render_info(
     acc.missed.sort_unstable();
     acc.missed.dedup();
     let _ = writeln!(s, "misses     {}", acc.missed.len());
+    let stages = acc.late.by_stage();
+    if !stages.is_empty() {
+        let _ = writeln!(s, "late at    {}", crate::timing::describe(&stages));
+    }
+    if acc.late.dropped() > 0 {
+        let _ = writeln!(
+            s,
+            "dropped    {} samples the logger could not take: the log is incomplete",
+            acc.late.dropped()
+        );
+    }
     let _ = writeln!(s, "frames     {} ({} bytes)", acc.frames, bytes);
     for d in damaged {
         let _ = writeln!(s, "damaged    {d}");
@@ -751,6 +783,7 @@ mod tests {
                     stamp: k + 2,
                     f_c: 0.0,
                     f_c_at_sample: 100.0 + (k + 2) as f64,
+                    ..ForceCmd::default()
                 };
                 w.append(&LogEntry::ForceCmd(1, f)).unwrap();
                 let truth = TruthMsg {
@@ -783,6 +816,11 @@ mod tests {
         assert!(rows[0].f_c.is_nan() && rows[1].f_c.is_nan() && rows[2].f_c == 102.0);
         // a miss counts once per cycle, however many winches report it
         assert_eq!(acc.missed(), 2);
+        // whose: winch 0 had no sample, winch 1 no command and no estimate
+        assert_eq!(
+            acc.late_by_stage(),
+            vec![(Stage::SensorAcq, 2), (Stage::Estimator, 2)]
+        );
         assert_eq!(acc.lateness_us().len(), 17);
         // the same as the whole run read at once
         let (log, outages) = read_run(&path).unwrap();

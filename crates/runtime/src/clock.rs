@@ -14,6 +14,29 @@ pub fn now_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// Sleeps until CLOCK_MONOTONIC reaches `ns` (an absolute deadline: no drift from
+/// the time it takes to compute it).
+pub fn sleep_until(ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: a valid timespec; with TIMER_ABSTIME no remainder is written
+        let r = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        if r != libc::EINTR {
+            return;
+        }
+    }
+}
+
 /// Cycles of lateness a process keeps for its p99 (a few seconds at 1 kHz).
 pub const WINDOW: usize = 4096;
 
@@ -87,6 +110,37 @@ impl CycleClock {
         }
     }
 
+    /// The newest cycle whose point `frac` of a cycle after its release has come by
+    /// `now_ns`, once calibrated (`None` also before cycle 0's).
+    pub fn cycle_at_phase(&self, frac: f64, now_ns: u64) -> Option<u64> {
+        let e = self.epoch_ns?;
+        let j = ((now_ns as f64 - e) / self.td_ns - frac).floor();
+        (j >= 0.0).then_some(j as u64)
+    }
+
+    /// When cycle `k` is due, CLOCK_MONOTONIC [ns], once calibrated.
+    pub fn due_ns(&self, k: u64) -> Option<u64> {
+        self.epoch_ns.map(|e| (e + k as f64 * self.td_ns) as u64)
+    }
+
+    /// The first instant after `now_ns` that sits `frac` of a cycle after the
+    /// release of cycle `k` or of a later cycle, CLOCK_MONOTONIC [ns], once
+    /// calibrated: when a service that acts at that phase of each cycle wakes next.
+    pub fn next_phase_ns(&self, k: u64, frac: f64, now_ns: u64) -> Option<u64> {
+        let e = self.epoch_ns?;
+        let at = |j: f64| e + (j + frac) * self.td_ns;
+        let mut j = k as f64;
+        if at(j) <= now_ns as f64 {
+            // the phase of a later cycle: the first one still to come
+            j = ((now_ns as f64 - e) / self.td_ns - frac).floor() + 1.0;
+            j = j.max(k as f64);
+            while at(j) <= now_ns as f64 {
+                j += 1.0;
+            }
+        }
+        Some(at(j) as u64)
+    }
+
     /// How late `now_ns` is for cycle `k` [µs], once calibrated.
     pub fn lateness_us(&self, k: u64, now_ns: u64) -> Option<f32> {
         self.epoch_ns
@@ -124,6 +178,27 @@ mod tests {
         // cycle 20 due at 1.02 s; now is 1.0205 s
         let l = c.lateness_us(20, 1_020_500_000).unwrap();
         assert!((l - 500.0).abs() < 1e-3, "{l}");
+        assert_eq!(c.due_ns(20), Some(1_020_000_000));
+        // the bus slot at 3/4 of a cycle: cycle 20's, then, once past, the next one
+        assert_eq!(
+            c.next_phase_ns(20, 0.75, 1_020_500_000),
+            Some(1_020_750_000)
+        );
+        assert_eq!(
+            c.next_phase_ns(20, 0.75, 1_020_750_000),
+            Some(1_021_750_000)
+        );
+        assert_eq!(
+            c.next_phase_ns(20, 0.75, 1_025_100_000),
+            Some(1_025_750_000)
+        );
+        assert_eq!(
+            c.next_phase_ns(30, 0.75, 1_025_100_000),
+            Some(1_030_750_000)
+        );
+        assert_eq!(c.cycle_at_phase(0.75, 1_020_749_999), Some(19));
+        assert_eq!(c.cycle_at_phase(0.75, 1_020_750_000), Some(20));
+        assert_eq!(c.cycle_at_phase(0.75, 1_000_500_000), None);
         assert!(now_ns() > 0);
     }
 }

@@ -209,6 +209,41 @@ pub struct DriverSection {
     /// Motor revolutions per shaft revolution.
     #[serde(default = "default_gear")]
     pub gear_ratio: f64,
+    /// One driver process per bus (the lab's shape: a master drives every axis on
+    /// its bus with one SYNC) or one per winch.
+    #[serde(default)]
+    pub processes: DriverProcesses,
+}
+
+/// `servo_driver.processes`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DriverProcesses {
+    /// One servo-driver process per bus, for every winch on it.
+    #[default]
+    PerBus,
+    /// One servo-driver process per winch.
+    PerWinch,
+}
+
+/// One servo-driver process: the bus it is on and the winches whose drives it
+/// drives there (in node order).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DriverGroup {
+    /// The bus as written in the file (`direct`, `direct:NAME`, `memory:NAME`, …).
+    pub bus: String,
+    /// Its winches.
+    pub winches: Vec<usize>,
+}
+
+impl DriverGroup {
+    /// The process's label: `servo-driver[BUS]` per bus, `servo-driver[i]` per winch.
+    pub fn label(&self, per_winch: bool) -> String {
+        match (per_winch, self.winches.as_slice()) {
+            (true, [w]) => format!("servo-driver[{w}]"),
+            _ => format!("servo-driver[{}]", self.bus),
+        }
+    }
 }
 
 fn default_bitrate() -> u32 {
@@ -273,6 +308,9 @@ pub struct Deployment {
     /// `[safety]`: what a winch does when part of its loop is gone (optional).
     #[serde(default)]
     pub safety: control::SafetyConfig,
+    /// `[realtime]`: scheduling, memory locking and the bus slot (optional).
+    #[serde(default)]
+    pub realtime: crate::realtime::RealtimeSection,
     /// Moored platform: the floating model (`[platform]`, default the lab's).
     #[serde(default)]
     pub platform: Option<physics::PlatformParams>,
@@ -378,6 +416,9 @@ impl Deployment {
             .validate()
             .map_err(|(key, reason)| bad(key, reason))?;
         self.supervisor
+            .check()
+            .map_err(|(key, reason)| bad(&key, reason))?;
+        self.realtime
             .check()
             .map_err(|(key, reason)| bad(&key, reason))?;
         let sc = self.scenario();
@@ -516,10 +557,53 @@ impl Deployment {
         }
     }
 
+    /// The servo-driver processes, in the order of their first winch.
+    pub fn driver_groups(&self) -> Vec<DriverGroup> {
+        let mut groups: Vec<DriverGroup> = Vec::new();
+        for i in 0..self.winches() {
+            let bus = self.bus_name(i);
+            let shared = self.servo_driver.processes == DriverProcesses::PerBus;
+            match groups.iter_mut().find(|g| shared && g.bus == bus) {
+                Some(g) => g.winches.push(i),
+                None => groups.push(DriverGroup {
+                    bus: bus.to_string(),
+                    winches: vec![i],
+                }),
+            }
+        }
+        groups
+    }
+
+    /// The servo-driver process a driver's arguments name: `--bus NAME` (one per
+    /// bus) or `--winch N` (one per winch).
+    pub fn driver_group(
+        &self,
+        bus: Option<&str>,
+        winch: Option<usize>,
+    ) -> Result<DriverGroup, String> {
+        let groups = self.driver_groups();
+        let per_winch = self.servo_driver.processes == DriverProcesses::PerWinch;
+        let found = match (bus, winch) {
+            (Some(b), _) if !per_winch => groups.into_iter().find(|g| g.bus == b),
+            (None, Some(w)) if per_winch => groups.into_iter().find(|g| g.winches == [w]),
+            (Some(_), _) => {
+                return Err("--bus: the deployment runs a driver per winch (servo_driver.processes = \"per-winch\"): give --winch N".into())
+            }
+            (None, Some(_)) => {
+                return Err("--winch: the deployment runs a driver per bus (servo_driver.processes = \"per-bus\"): give --bus NAME".into())
+            }
+            (None, None) => return Err("missing --bus NAME (or --winch N with a driver per winch)".into()),
+        };
+        found.ok_or_else(|| match bus {
+            Some(b) => format!("--bus {b}: no winch of the deployment is on that bus"),
+            None => "--winch: no such winch".into(),
+        })
+    }
+
     /// Where winch `i`'s drive is.
     pub fn drive_link(&self, i: usize) -> Result<DriveLink, String> {
         let name = self.bus_name(i);
-        if name == "direct" {
+        if name == "direct" || name.starts_with("direct:") {
             return Ok(DriveLink::Direct);
         }
         let bus = canopen::BusSpec::parse(name).map_err(|e| e.to_string())?;
@@ -656,7 +740,7 @@ mode = "lockstep"
 rate_hz = 200.0
 duration_s = 2.0
 seed = 3
-protocol = 2
+protocol = 3
 [world]
 preset = "paper-fast"
 force = "constant"
@@ -733,7 +817,7 @@ max_rate = 100.0
         .unwrap_err()
         .to_string();
         assert!(e.contains("`world`") && e.contains("td"), "{e}");
-        let e = Deployment::parse(&GOOD.replace("protocol = 2", "protocol = 9"), "x.toml")
+        let e = Deployment::parse(&GOOD.replace("protocol = 3", "protocol = 9"), "x.toml")
             .unwrap_err()
             .to_string();
         assert!(e.contains("deployment.protocol"), "{e}");

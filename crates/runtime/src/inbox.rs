@@ -5,6 +5,11 @@
 use msgs::Stamped;
 use std::collections::VecDeque;
 
+/// The most recent messages of a topic an estimator keeps: a restarted or
+/// hot-swapped one catches up over at most this many cycles, and publishes them at
+/// once (the logger's queues hold such a burst).
+pub const BACKLOG: usize = 256;
+
 /// A bounded store of recent messages, newest last.
 #[derive(Clone, Debug)]
 pub struct Inbox<T> {

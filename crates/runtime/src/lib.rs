@@ -9,9 +9,12 @@ pub mod clock;
 pub mod deployment;
 pub mod inbox;
 pub mod ports;
+pub mod realtime;
 pub mod supervision;
 
-pub use deployment::{BusChoice, Deployment, DeploymentError, DriveLink, Mode};
+pub use deployment::{
+    BusChoice, Deployment, DeploymentError, DriveLink, DriverGroup, DriverProcesses, Mode,
+};
 pub use inbox::Inbox;
 use msgs::topic as msgs_topic;
 pub use ports::{Armed, Inputs, Pub, Sub};
@@ -49,6 +52,8 @@ pub struct Args {
     pub config: PathBuf,
     /// Winch index, for per-winch services.
     pub winch: Option<usize>,
+    /// Bus name, for a servo driver of a whole bus.
+    pub bus: Option<String>,
     /// Output file, for the logger.
     pub log: Option<PathBuf>,
     /// Estimator generation, for the estimator.
@@ -73,6 +78,7 @@ impl Args {
         let name = kind.binary();
         let mut config = None;
         let mut winch = None;
+        let mut bus = None;
         let mut log = None;
         let mut generation = 1;
         let mut replay = false;
@@ -91,6 +97,7 @@ impl Args {
                         Fatal(format!("{name}: --winch `{v}` is not a winch index"))
                     })?);
                 }
+                "--bus" if kind == ServiceKind::ServoDriver => bus = Some(value("--bus")?),
                 "--log" => log = Some(PathBuf::from(value("--log")?)),
                 "--generation" => {
                     let v = value("--generation")?;
@@ -108,12 +115,22 @@ impl Args {
                 "{name}: missing --config FILE (the deployment, e.g. config/single.toml)"
             ))
         })?;
-        if kind.per_winch() && winch.is_none() {
-            return Err(Fatal(format!("{name}: missing --winch N")));
+        match kind {
+            ServiceKind::ServoDriver if winch.is_none() && bus.is_none() => {
+                return Err(Fatal(format!(
+                    "{name}: missing --bus NAME (or --winch N with a driver per winch)"
+                )))
+            }
+            ServiceKind::ServoDriver => {}
+            _ if kind.per_winch() && winch.is_none() => {
+                return Err(Fatal(format!("{name}: missing --winch N")));
+            }
+            _ => {}
         }
         Ok(Args {
             config,
             winch,
+            bus,
             log,
             generation,
             replay,
@@ -169,6 +186,16 @@ impl Service {
             }
         }
         init_tracing();
+        if deployment.deployment.mode == Mode::Realtime {
+            // timed waits end when asked, not up to 50 µs later (the default slack)
+            realtime::no_timer_slack();
+        }
+        if deployment
+            .realtime
+            .locks_memory(deployment.deployment.mode == Mode::Realtime)
+        {
+            realtime::lock_memory().map_err(|e| Fatal(format!("{name}: {e}")))?;
+        }
         let stop = Arc::new(AtomicBool::new(false));
         {
             let stop = stop.clone();
@@ -265,14 +292,58 @@ impl Service {
         self.alive();
     }
 
-    /// Marks cycle `k` handled (its output sent): records its lateness in realtime,
-    /// and `late`, the service's own count of abnormal cycles, for the heartbeat.
-    pub fn done(&mut self, k: u64, late: u64) {
+    /// Takes in the master's ticks: in realtime they say when each cycle was due.
+    fn take_ticks(&mut self) {
         if let Some(t) = self.ticks.as_ref() {
             while let Ok(Some(tick)) = t.receive() {
                 self.clock.calibrate(tick.stamp, tick.release_ns);
             }
         }
+    }
+
+    /// Realtime: when cycle `k` is (or was) released, CLOCK_MONOTONIC [ns], once a
+    /// tick of the master has told; `None` in lockstep and before the first tick.
+    pub fn due_ns(&mut self, k: u64) -> Option<u64> {
+        self.take_ticks();
+        self.clock.due_ns(k)
+    }
+
+    /// Realtime: how long until `frac` of a cycle after the release of cycle `k` (or,
+    /// once that is past, of the first later cycle whose is still to come); `None`
+    /// in lockstep and before the first tick.
+    pub fn until_phase(&mut self, k: u64, frac: f64) -> Option<std::time::Duration> {
+        self.take_ticks();
+        let now = clock::now_ns();
+        self.clock
+            .next_phase_ns(k, frac, now)
+            .map(|at| std::time::Duration::from_nanos(at.saturating_sub(now)))
+    }
+
+    /// Realtime: the newest cycle whose point `frac` of a cycle after its release has
+    /// come (`None` in lockstep, before the first tick, and before cycle 0's).
+    pub fn cycle_at_phase(&mut self, frac: f64) -> Option<u64> {
+        self.take_ticks();
+        self.clock.cycle_at_phase(frac, clock::now_ns())
+    }
+
+    /// Sleeps until CLOCK_MONOTONIC `ns`, then says it is alive.
+    pub fn sleep_until(&mut self, ns: u64) {
+        clock::sleep_until(ns);
+        self.alive();
+    }
+
+    /// How long after cycle `k`'s release now is [µs]: the `sent_us` of a message of
+    /// cycle k (0 in lockstep, where wall-clock facts stay out of the log, and
+    /// before the first tick).
+    pub fn sent_us(&mut self, k: u64) -> f32 {
+        self.take_ticks();
+        self.clock.lateness_us(k, clock::now_ns()).unwrap_or(0.0)
+    }
+
+    /// Marks cycle `k` handled (its output sent): records its lateness in realtime,
+    /// and `late`, the service's own count of abnormal cycles, for the heartbeat.
+    pub fn done(&mut self, k: u64, late: u64) {
+        self.take_ticks();
         let now = clock::now_ns();
         if let Some(us) = self.clock.lateness_us(k, now) {
             self.lateness.record(us);
@@ -300,6 +371,16 @@ impl Service {
     /// A subscriber on a topic of this deployment.
     pub fn subscriber<T: ports::Payload>(&self, topic: &str) -> Result<Sub<T>, Fatal> {
         Sub::new(&self.node, topic).map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())))
+    }
+
+    /// A subscriber with a queue of `buffer` samples.
+    pub fn subscriber_with_buffer<T: ports::Payload>(
+        &self,
+        topic: &str,
+        buffer: usize,
+    ) -> Result<Sub<T>, Fatal> {
+        Sub::with_buffer(&self.node, topic, buffer)
+            .map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())))
     }
 }
 

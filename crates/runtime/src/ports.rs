@@ -126,6 +126,14 @@ impl<T: Payload> Pub<T> {
 
     /// Sends one sample and wakes the subscribers.
     pub fn send(&self, value: &T) -> Result<(), String> {
+        self.send_quiet(value)?;
+        self.notify()
+    }
+
+    /// Sends one sample without waking anyone: one of a batch whose last sample (or
+    /// another topic's) is the one its readers wait on, so that they wake once for
+    /// the batch. Its subscribers find it when they next receive.
+    pub fn send_quiet(&self, value: &T) -> Result<(), String> {
         let sample = self
             .publisher
             .loan_uninit()
@@ -134,6 +142,12 @@ impl<T: Payload> Pub<T> {
             .write_payload(*value)
             .send()
             .map_err(|e| format!("cannot send on `{}`: {e:?}", self.topic))?;
+        Ok(())
+    }
+
+    /// Wakes the subscribers that wait on this topic (a system call per listener;
+    /// none without listeners).
+    pub fn notify(&self) -> Result<(), String> {
         self.notifier
             .notify()
             .map_err(|e| format!("cannot notify on `{}`: {e:?}", self.topic))?;
@@ -156,6 +170,7 @@ pub struct Sub<T: Payload> {
     events: EventFactory,
     listener: OnceCell<Listener<ipc::Service>>,
     topic: String,
+    buffer: usize,
 }
 
 type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
@@ -163,10 +178,27 @@ type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Ser
 impl<T: Payload> Sub<T> {
     /// Opens (or creates) the topic and its event.
     pub fn new(node: &Node<ipc::Service>, topic: &str) -> Result<Self, String> {
+        Self::with_buffer(node, topic, limits(topic).2)
+    }
+
+    /// Opens the topic with a queue of `buffer` samples (at most [`BUFFER`]): when
+    /// more come between two receives, the oldest are overwritten.
+    pub fn with_buffer(
+        node: &Node<ipc::Service>,
+        topic: &str,
+        buffer: usize,
+    ) -> Result<Self, String> {
+        if buffer == 0 || buffer > limits(topic).2 {
+            return Err(format!(
+                "`{topic}`: a queue of {buffer} samples; 1 to {} can be had",
+                limits(topic).2
+            ));
+        }
         let ps = pubsub_service::<T>(node, topic)?;
         let events = event_service(node, topic)?;
         let subscriber = ps
             .subscriber_builder()
+            .buffer_size(buffer)
             .create()
             .map_err(|e| format!("cannot subscribe to `{topic}`: {e:?}"))?;
         Ok(Sub {
@@ -174,7 +206,13 @@ impl<T: Payload> Sub<T> {
             events,
             listener: OnceCell::new(),
             topic: topic.to_string(),
+            buffer,
         })
+    }
+
+    /// How many samples its queue holds.
+    pub fn buffer(&self) -> usize {
+        self.buffer
     }
 
     /// The listener that wakes on this topic's samples, to arm an [`Inputs`] wait

@@ -3,8 +3,10 @@
 //! its generation and the stamps it consumed.
 //!
 //! Consumption rule: cycle k's estimate uses sensor k and force command k (lockstep:
-//! waits for both); in realtime a missing force command k is replaced by the newest
-//! one before it. In a replay (`--replay`) the plan of cycle k names the two stamps.
+//! waits for both); in realtime it wakes on the sample only, and a force command k
+//! not in yet is replaced by the newest one before it, whose target was in force
+//! when the sample was taken ([`msgs::ForceCmd::target_at_sample`]). In a replay
+//! (`--replay`) the plan of cycle k names the two stamps.
 //!
 //! Hot swap (`--generation G+1 --takeover`): the new process asks generation G for
 //! its state; G writes it after its next cycle k (a snapshot file) and says so; the
@@ -70,8 +72,8 @@ fn run() -> Result<(), Fatal> {
     let sample = sample_inputs
         .arm([sensors.listener(), plans.listener(), swap_rx.listener()])
         .map_err(err)?;
-    let mut s_box = Inbox::new(256);
-    let mut f_box = Inbox::new(256);
+    let mut s_box = Inbox::new(runtime::inbox::BACKLOG);
+    let mut f_box = Inbox::new(runtime::inbox::BACKLOG);
     let mut p_box = Inbox::new(64);
     let mut next: u64 = 0;
     let mut done = false;
@@ -85,10 +87,10 @@ fn run() -> Result<(), Fatal> {
     let mut quiet_from: Option<(u64, Instant)> = None;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && !done {
-        let lacks_only_the_sample = mode == Mode::Lockstep
-            && !replay
-            && f_box.get(next).is_some()
-            && s_box.get(next).is_none();
+        // realtime: the sample only (the cycle's target force is taken as it is);
+        // lockstep: the sample once the cycle's force is in
+        let lacks_only_the_sample = !replay
+            && (mode == Mode::Realtime || (f_box.get(next).is_some() && s_box.get(next).is_none()));
         let inputs = if lacks_only_the_sample { &sample } else { &any };
         svc.wait(inputs, Duration::from_millis(100))?;
         while let Some(s) = sensors.receive().map_err(err)? {
@@ -176,7 +178,7 @@ fn run() -> Result<(), Fatal> {
                 else {
                     break;
                 };
-                let e = estimator.step(&s.sample(), f.f_c_at_sample);
+                let e = estimator.step(&s.sample(), f.target_at_sample(s.stamp));
                 let g = if p.generation > 0 {
                     p.generation
                 } else {
@@ -194,16 +196,19 @@ fn run() -> Result<(), Fatal> {
             let k = s.stamp;
             let f = match (f_box.get(k), mode) {
                 (Some(f), _) => f,
-                (None, Mode::Realtime) => match f_box.latest_up_to(k) {
+                // the newest before it; a process started after those went out
+                // (a trajectory's are sent ahead) has the oldest after it only
+                (None, Mode::Realtime) => match f_box.latest_up_to(k).or(f_box.first_from(k)) {
                     Some(f) => f,
                     None => break,
                 },
                 (None, Mode::Lockstep) => break,
             };
-            let e = estimator.step(&s.sample(), f.f_c_at_sample);
+            let e = estimator.step(&s.sample(), f.target_at_sample(k));
             if quiet_from.is_none_or(|(q, _)| k < q) {
-                out.send(&EstimateMsg::new(k, s.stamp, f.stamp, generation, &e))
-                    .map_err(err)?;
+                let mut m = EstimateMsg::new(k, s.stamp, f.stamp, generation, &e);
+                m.sent_us = svc.sent_us(k);
+                out.send(&m).map_err(err)?;
             }
             next = k + 1;
             done = k >= last_cycle;

@@ -29,6 +29,17 @@ fn main() -> std::process::ExitCode {
     runtime::main_of(run)
 }
 
+/// A drive's command of the cycle, as it came off the bus.
+#[derive(Clone, Copy, Debug)]
+struct Command {
+    /// θ_c [rad].
+    theta: f64,
+    /// The driver's own target: the controller's command missed the bus.
+    late: bool,
+    /// When it was put on the bus, after the cycle's release [µs] (0 in lockstep).
+    bus_us: f32,
+}
+
 fn run() -> Result<(), Fatal> {
     let mut svc = Service::start(ServiceKind::FakeHardware)?;
     let name = "fake-hardware";
@@ -72,12 +83,16 @@ fn run() -> Result<(), Fatal> {
     let td_ns = dep.td() * 1e9;
     let lockstep_timeout_ns = dep.deployment.lockstep_timeout_ms * 1_000_000;
     let pace = dep.deployment.lockstep_pace;
+    let slot_us = match mode {
+        Mode::Realtime => (dep.realtime.bus_phase * td_ns * 1e-3) as f32,
+        Mode::Lockstep => 0.0,
+    };
     let total = world.total_cycles();
     let epoch = now_ns();
     let due = |k: u64| epoch + (k as f64 * td_ns) as u64;
     let mut logged: Option<u64> = None;
     let mut misses = 0u64;
-    let mut commands: Vec<Option<f64>> = vec![None; n];
+    let mut commands: Vec<Option<Command>> = vec![None; n];
     svc.beat(msgs::NO_STAMP, 0);
     if drives.any() {
         // power-on: the servo drivers bring their drives up before cycle 0
@@ -114,11 +129,13 @@ fn run() -> Result<(), Fatal> {
         };
         let t = world.time();
         drives.start_cycle(k, |i| world.winch_state(i).theta_s)?;
+        // the cycle's samples go out quietly; its tick, last, wakes those that start
+        // the cycle (sensor-acq, a trajectory's outer loop): one wake-up each
         for i in 0..n {
             let s = world.sample(i);
             if !drives.is_can(i) {
                 bus_rx[i]
-                    .send(&DriveState {
+                    .send_quiet(&DriveState {
                         stamp: k,
                         theta_actual: world.winch_state(i).theta_s,
                         theta_target: world.servo_input(i),
@@ -126,7 +143,7 @@ fn run() -> Result<(), Fatal> {
                     .map_err(err)?;
             }
             daq[i]
-                .send(&Daq {
+                .send_quiet(&Daq {
                     stamp: k,
                     theta_w: s.theta_w,
                     theta_s: s.theta_s,
@@ -137,7 +154,7 @@ fn run() -> Result<(), Fatal> {
                 .map_err(err)?;
         }
         if let (Some(p), Some(m)) = (&mocap, world.motion()) {
-            p.send(&msgs::MotionMsg {
+            p.send_quiet(&msgs::MotionMsg {
                 stamp: k,
                 pose: [m.pose.x, m.pose.y, m.pose.psi],
                 vel: m.vel,
@@ -164,7 +181,11 @@ fn run() -> Result<(), Fatal> {
             for (i, b) in bus_tx.iter().enumerate() {
                 while let Some(c) = b.receive().map_err(err)? {
                     if c.stamp == k && !drives.is_can(i) {
-                        commands[i] = Some(c.theta_target);
+                        commands[i] = Some(Command {
+                            theta: c.theta_target,
+                            late: c.late == 1,
+                            bus_us: c.sent_us,
+                        });
                     }
                 }
             }
@@ -172,7 +193,14 @@ fn run() -> Result<(), Fatal> {
             drives.service(k)?;
             for (i, c) in commands.iter_mut().enumerate() {
                 if let Some(sp) = drives.latched(i) {
-                    *c = Some(command_of(sp, world.servo_input(i)));
+                    *c = Some(Command {
+                        theta: command_of(sp, world.servo_input(i)),
+                        late: false,
+                        bus_us: match mode {
+                            Mode::Realtime => now_ns().saturating_sub(due(k)) as f32 * 1e-3,
+                            Mode::Lockstep => 0.0,
+                        },
+                    });
                 }
             }
             let now = now_ns();
@@ -185,8 +213,9 @@ fn run() -> Result<(), Fatal> {
         let mut missed_any = false;
         for i in 0..n {
             let state = world.winch_state(i);
-            // a missing command holds the last one, as a drive does
-            let missed = commands[i].is_none();
+            // a missing command holds the last one, as a drive does; a driver's own
+            // target in place of the controller's late one is a miss too
+            let missed = commands[i].is_none_or(|c| c.late);
             missed_any |= missed;
             let last = if drives.is_can(i) {
                 // the drive keeps the target it has (the last command, due now)
@@ -194,9 +223,9 @@ fn run() -> Result<(), Fatal> {
             } else {
                 world.applied(i)
             };
-            world.command(i, commands[i].unwrap_or(last));
+            world.command(i, commands[i].map_or(last, |c| c.theta));
             truth[i]
-                .send(&TruthMsg {
+                .send_quiet(&TruthMsg {
                     stamp: k,
                     f: state.f,
                     theta_w: state.theta_w,
@@ -204,7 +233,10 @@ fn run() -> Result<(), Fatal> {
                     theta_c_applied: world.applied(i),
                     release_lateness_us: lateness_us,
                     missed: missed as u8,
-                    _pad: [0; 7],
+                    _pad: [0; 3],
+                    bus_us: commands[i].map_or(0.0, |c| c.bus_us),
+                    slot_us,
+                    _pad2: [0; 4],
                 })
                 .map_err(err)?;
         }

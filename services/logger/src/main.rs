@@ -6,18 +6,17 @@
 //! milliseconds rather than being woken.
 
 use msgs::{
-    topic, DriveState, EstimateMsg, ForceCmd, LogAck, LogEntry, Sensor, ServiceKind, ServoCmd,
-    Tick, TruthMsg,
+    topic, DriveState, DroppedMsg, EstimateMsg, ForceCmd, LogAck, LogEntry, MotionMsg, Sensor,
+    ServiceKind, ServoCmd, TruthMsg,
 };
 use record::{LogHeader, LogWriter, ServiceVersion};
 use runtime::{Fatal, Mode, Service};
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-/// How often the logger takes in what was published. The subscribers' buffers
-/// (`runtime::ports::BUFFER` samples) and the master's window (it lets the logger fall
-/// this far behind in lockstep) hold several polls' worth of the fastest lockstep run.
-const POLL: Duration = Duration::from_millis(5);
+/// How often the logger takes in what was published: it wakes at most 100 times a
+/// second, whatever the rate (its queues are sized from the rate, [`queue_len`]).
+const POLL: Duration = Duration::from_millis(10);
 
 fn main() -> std::process::ExitCode {
     runtime::main_of(run)
@@ -53,29 +52,32 @@ fn run() -> Result<(), Fatal> {
     let mut log = LogWriter::create(&path, &header).map_err(|e| Fatal(format!("{name}: {e}")))?;
 
     let n = svc.deployment.winches();
-    let ticks = svc.subscriber::<Tick>(topic::TICK)?;
-    let w = |leaf: &str, i: usize| topic::winch(i, leaf);
-    let sensors: Vec<_> = (0..n)
-        .map(|i| svc.subscriber::<Sensor>(&w(topic::SENSOR, i)))
+    // each queue holds several polls of the run's rate (a lockstep run: the
+    // master's window, which it never lets the logger fall behind by)
+    let buffer = queue_len(dep.mode, dep.rate_hz);
+    let w = |i: usize, leaf: &str| topic::winch(i, leaf);
+    let ticks = Tap::new(&svc, buffer, topic::TICK.to_string())?;
+    let sensors: Vec<Tap<Sensor>> = (0..n)
+        .map(|i| Tap::new(&svc, buffer, w(i, topic::SENSOR)))
         .collect::<Result<_, _>>()?;
-    let forces: Vec<_> = (0..n)
-        .map(|i| svc.subscriber::<ForceCmd>(&w(topic::FORCE_CMD, i)))
+    let forces: Vec<Tap<ForceCmd>> = (0..n)
+        .map(|i| Tap::new(&svc, buffer, w(i, topic::FORCE_CMD)))
         .collect::<Result<_, _>>()?;
-    let estimates: Vec<_> = (0..n)
-        .map(|i| svc.subscriber::<EstimateMsg>(&w(topic::ESTIMATE, i)))
+    let estimates: Vec<Tap<EstimateMsg>> = (0..n)
+        .map(|i| Tap::new(&svc, buffer, w(i, topic::ESTIMATE)))
         .collect::<Result<_, _>>()?;
-    let cmds: Vec<_> = (0..n)
-        .map(|i| svc.subscriber::<ServoCmd>(&w(topic::SERVO_CMD, i)))
+    let cmds: Vec<Tap<ServoCmd>> = (0..n)
+        .map(|i| Tap::new(&svc, buffer, w(i, topic::SERVO_CMD)))
         .collect::<Result<_, _>>()?;
-    let motion = match svc.deployment.has_platform() {
-        true => Some(svc.subscriber::<msgs::MotionMsg>(topic::MOTION)?),
+    let motion: Option<Tap<MotionMsg>> = match svc.deployment.has_platform() {
+        true => Some(Tap::new(&svc, buffer, topic::MOTION.to_string())?),
         false => None,
     };
-    let states: Vec<_> = (0..n)
-        .map(|i| svc.subscriber::<DriveState>(&w(topic::SERVO_STATE, i)))
+    let states: Vec<Tap<DriveState>> = (0..n)
+        .map(|i| Tap::new(&svc, buffer, w(i, topic::SERVO_STATE)))
         .collect::<Result<_, _>>()?;
-    let truths: Vec<_> = (0..n)
-        .map(|i| svc.subscriber::<TruthMsg>(&w(topic::TRUTH, i)))
+    let truths: Vec<Tap<TruthMsg>> = (0..n)
+        .map(|i| Tap::new(&svc, buffer, w(i, topic::TRUTH)))
         .collect::<Result<_, _>>()?;
     let ack = svc.publisher::<LogAck>(topic::LOG_ACK)?;
 
@@ -83,46 +85,56 @@ fn run() -> Result<(), Fatal> {
     let mut truth_seen: Vec<Option<u64>> = vec![None; n];
     let mut complete: Option<u64> = None;
     let mut written: Option<u64> = None;
+    let mut lost = 0u64;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && written.is_none_or(|w| w < last_cycle) {
         // the logger polls: nobody waits for it to be woken, and a wake-up for every
         // message (or cycle) would cost the processes that do
         svc.pause(POLL);
-        let err = |e: String| Fatal(format!("{name}: {e}"));
+        let mut gaps: Vec<DroppedMsg> = Vec::new();
         // truth first: every other message of a cycle with truth was sent before it;
         // a cycle is complete when every winch's truth of it is here
-        for (i, s) in truths.iter().enumerate() {
-            while let Some(m) = s.receive().map_err(err)? {
+        for (i, t) in truths.iter().enumerate() {
+            t.drain(&mut gaps, (6, i as u8), |m| {
                 truth_seen[i] = truth_seen[i].max(Some(m.stamp));
                 insert(&mut pending, LogEntry::Truth(i as u8, m));
-            }
+            })?;
         }
         let newest_truth = truth_seen.iter().copied().min().flatten();
-        while let Some(m) = ticks.receive().map_err(err)? {
-            insert(&mut pending, LogEntry::Tick(m));
-        }
-        if let Some(sub) = &motion {
-            while let Some(m) = sub.receive().map_err(err)? {
-                insert(&mut pending, LogEntry::Motion(m));
-            }
+        ticks.drain(&mut gaps, (0, 0), |m| {
+            insert(&mut pending, LogEntry::Tick(m))
+        })?;
+        if let Some(t) = &motion {
+            t.drain(&mut gaps, (7, 0), |m| {
+                insert(&mut pending, LogEntry::Motion(m))
+            })?;
         }
         for i in 0..n {
             let b = i as u8;
-            while let Some(m) = sensors[i].receive().map_err(err)? {
-                insert(&mut pending, LogEntry::Sensor(b, m));
-            }
-            while let Some(m) = forces[i].receive().map_err(err)? {
-                insert(&mut pending, LogEntry::ForceCmd(b, m));
-            }
-            while let Some(m) = estimates[i].receive().map_err(err)? {
-                insert(&mut pending, LogEntry::Estimate(b, m));
-            }
-            while let Some(m) = cmds[i].receive().map_err(err)? {
-                insert(&mut pending, LogEntry::ServoCmd(b, m));
-            }
-            while let Some(m) = states[i].receive().map_err(err)? {
-                insert(&mut pending, LogEntry::ServoState(b, m));
-            }
+            sensors[i].drain(&mut gaps, (1, b), |m| {
+                insert(&mut pending, LogEntry::Sensor(b, m))
+            })?;
+            forces[i].drain(&mut gaps, (2, b), |m| {
+                insert(&mut pending, LogEntry::ForceCmd(b, m))
+            })?;
+            estimates[i].drain(&mut gaps, (3, b), |m| {
+                insert(&mut pending, LogEntry::Estimate(b, m))
+            })?;
+            cmds[i].drain(&mut gaps, (4, b), |m| {
+                insert(&mut pending, LogEntry::ServoCmd(b, m))
+            })?;
+            states[i].drain(&mut gaps, (5, b), |m| {
+                insert(&mut pending, LogEntry::ServoState(b, m))
+            })?;
+        }
+        for mut g in gaps {
+            lost += g.count;
+            g.stamp = written.map_or(0, |w| w + 1);
+            tracing::error!(
+                "at least {} samples of topic {} (winch {}) came faster than the logger took them; the log misses them",
+                g.count, g.topic, g.winch
+            );
+            insert(&mut pending, LogEntry::Dropped(g));
         }
         if let Some(t) = newest_truth {
             complete = complete.max(Some(t));
@@ -139,8 +151,9 @@ fn run() -> Result<(), Fatal> {
         pending = rest;
         log.flush().map_err(|e| Fatal(format!("{name}: {e}")))?;
         written = Some(upto);
-        ack.send(&LogAck { stamp: upto }).map_err(err)?;
-        svc.done(upto, 0);
+        ack.send(&LogAck { stamp: upto })
+            .map_err(|e| Fatal(format!("{name}: {e}")))?;
+        svc.done(upto, lost);
     }
     // whatever is left (a partial last cycle after a stop)
     for entry in pending.values() {
@@ -148,7 +161,77 @@ fn run() -> Result<(), Fatal> {
             .map_err(|e| Fatal(format!("{name}: {e}")))?;
     }
     log.flush().map_err(|e| Fatal(format!("{name}: {e}")))?;
+    if lost > 0 {
+        tracing::error!("{lost} samples were lost: the log is incomplete");
+    }
     Ok(())
+}
+
+/// The queue of each of the logger's subscribers, from the run's rate and the
+/// logger's batch: four polls' worth, and room besides for the largest burst a
+/// publisher makes (a restarted or hot-swapped estimator publishes its backlog at
+/// once, up to `runtime::inbox::BACKLOG` estimates; a lockstep master lets the logger fall its
+/// window of 256 cycles behind) — in practice the most a queue can have.
+fn queue_len(mode: Mode, rate_hz: f64) -> usize {
+    let polls = (4.0 * rate_hz * POLL.as_secs_f64()).ceil() as usize;
+    let burst = match mode {
+        Mode::Realtime => runtime::inbox::BACKLOG,
+        Mode::Lockstep => runtime::ports::BUFFER,
+    };
+    (polls + burst).min(runtime::ports::BUFFER)
+}
+
+/// One of the logger's subscribers and the stamp it last took.
+struct Tap<T: runtime::ports::Payload> {
+    sub: runtime::Sub<T>,
+    last: std::cell::Cell<Option<u64>>,
+}
+
+impl<T: runtime::ports::Payload + msgs::Stamped> Tap<T> {
+    fn new(svc: &Service, buffer: usize, topic: String) -> Result<Self, Fatal> {
+        Ok(Tap {
+            sub: svc.subscriber_with_buffer::<T>(&topic, buffer)?,
+            last: std::cell::Cell::new(None),
+        })
+    }
+
+    /// Takes every sample in. A read that finds the queue full may have lost the
+    /// oldest: the gap in the stamps since the last one taken is counted in `gaps`.
+    fn drain(
+        &self,
+        gaps: &mut Vec<DroppedMsg>,
+        (topic, winch): (u8, u8),
+        mut take: impl FnMut(T),
+    ) -> Result<(), Fatal> {
+        let prev = self.last.get();
+        let mut n = 0;
+        let mut first = None;
+        while let Some(m) = self
+            .sub
+            .receive()
+            .map_err(|e| Fatal(format!("logger: {e}")))?
+        {
+            n += 1;
+            first.get_or_insert(m.stamp());
+            self.last.set(Some(
+                self.last.get().map_or(m.stamp(), |l| l.max(m.stamp())),
+            ));
+            take(m);
+        }
+        if n >= self.sub.buffer() {
+            if let (Some(p), Some(f)) = (prev, first) {
+                if f > p + 1 {
+                    gaps.push(DroppedMsg {
+                        stamp: 0,
+                        topic,
+                        winch,
+                        count: f - p - 1,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 fn insert(pending: &mut BTreeMap<(u64, u8, u8), LogEntry>, e: LogEntry) {

@@ -53,10 +53,18 @@ fn run() -> Result<(), Fatal> {
         false => Vec::new(),
     };
     let mut held: Vec<Option<f64>> = vec![None; sensors.len()];
+    // one wake-up a cycle: the body's motion (it follows the tick), or for a
+    // trajectory the tick; a motion that does not come is waited out for two cycles
     let inputs = Inputs::new().map_err(|e| err(e.to_string()))?;
     let inputs = inputs
-        .arm(std::iter::once(ticks.listener()).chain(motion.as_ref().map(|m| m.listener())))
+        .arm([motion.as_ref().map_or(ticks.listener(), |m| m.listener())])
         .map_err(err)?;
+    let timeout = match (mode, &motion) {
+        (Mode::Realtime, Some(_)) => {
+            Duration::from_secs_f64(2.0 * td).min(Duration::from_millis(100))
+        }
+        _ => Duration::from_millis(100),
+    };
     let mut t_box: Inbox<Tick> = Inbox::new(64);
     let mut m_box: Inbox<MotionMsg> = Inbox::new(64);
     let mut last_m: Option<MotionMsg> = None;
@@ -73,7 +81,7 @@ fn run() -> Result<(), Fatal> {
     let mut last = false;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && !last {
-        svc.wait(&inputs, Duration::from_millis(100))?;
+        svc.wait(&inputs, timeout)?;
         while let Some(t) = ticks.receive().map_err(err)? {
             t_box.push(t);
         }
@@ -113,6 +121,8 @@ fn run() -> Result<(), Fatal> {
                     };
                     for j in first..=(k + LEAD).min(last_cycle) {
                         let t_j = times.start(j);
+                        // ahead of its cycle: negative
+                        let sent_us = svc.sent_us(j);
                         for o in &out {
                             // the command of cycle j takes effect at its end; the
                             // sample of cycle j shows the target at its start
@@ -120,6 +130,8 @@ fn run() -> Result<(), Fatal> {
                                 stamp: j,
                                 f_c: scen.force.value(t_j + td),
                                 f_c_at_sample: scen.force.value(t_j),
+                                sent_us,
+                                _pad: [0; 4],
                             })
                             .map_err(err)?;
                         }
@@ -152,11 +164,14 @@ fn run() -> Result<(), Fatal> {
                         }
                         _ => {}
                     }
+                    let sent_us = svc.sent_us(k);
                     for (i, o_i) in out.iter().enumerate() {
                         o_i.send(&ForceCmd {
                             stamp: k,
                             f_c: o.f_c()[i],
                             f_c_at_sample: prev[i],
+                            sent_us,
+                            _pad: [0; 4],
                         })
                         .map_err(err)?;
                     }

@@ -1,8 +1,9 @@
 //! sensor-acq: reads the DAQ (fake-hardware today) and publishes each winch's sensor
 //! sample, flagged invalid when it is not finite, out of range, or not newer than the
-//! last one.
+//! last one. It wakes once a cycle, on the master's tick, which follows the cycle's
+//! samples.
 
-use msgs::{topic, Daq, MotionMsg, Sensor, ServiceKind};
+use msgs::{topic, Daq, MotionMsg, Sensor, ServiceKind, Tick};
 use runtime::{Fatal, Inputs, Service};
 use std::time::Duration;
 
@@ -26,7 +27,8 @@ fn acquire(d: &Daq, last_stamp: Option<u64>) -> Sensor {
         theta_s: d.theta_s,
         f: d.f,
         valid: (d.valid == 1 && finite && in_range && fresh) as u8,
-        _pad: [0; 7],
+        _pad: [0; 3],
+        sent_us: 0.0,
     }
 }
 
@@ -49,13 +51,11 @@ fn run() -> Result<(), Fatal> {
         )),
         false => None,
     };
+    // the master sends a cycle's samples quietly and its tick last: one wake-up
+    let ticks = svc.subscriber::<Tick>(topic::TICK)?;
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
     let inputs = inputs
-        .arm(
-            daq.iter()
-                .map(|d| d.listener())
-                .chain(mocap.as_ref().map(|(m, _)| m.listener())),
-        )
+        .arm([ticks.listener()])
         .map_err(|e| Fatal(format!("{name}: {e}")))?;
     let mut last_motion: Option<u64> = None;
     let mut last: Vec<Option<u64>> = vec![None; n];
@@ -67,6 +67,12 @@ fn run() -> Result<(), Fatal> {
     };
     while !svc.stopping() && !finished(&done, last_motion) {
         svc.wait(&inputs, Duration::from_millis(100))?;
+        while ticks
+            .receive()
+            .map_err(|e| Fatal(format!("{name}: {e}")))?
+            .is_some()
+        {}
+        // the motion first: the outer loop's tensions take longest
         if let Some((rx, tx)) = &mocap {
             while let Some(m) = rx.receive().map_err(|e| Fatal(format!("{name}: {e}")))? {
                 let m = check_motion(&m, last_motion);
@@ -79,7 +85,8 @@ fn run() -> Result<(), Fatal> {
                 .receive()
                 .map_err(|e| Fatal(format!("{name}: {e}")))?
             {
-                let s = acquire(&d, last[i]);
+                let mut s = acquire(&d, last[i]);
+                s.sent_us = svc.sent_us(d.stamp);
                 if s.valid == 0 {
                     tracing::warn!("winch {i}: invalid sample at cycle {}", d.stamp);
                 }

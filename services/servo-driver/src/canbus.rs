@@ -208,10 +208,15 @@ struct LoadStats {
     max_bits: u64,
 }
 
-/// Runs the driver of winch `svc.winch()` as node `node` of bus `spec`, shared with
+/// Runs the driver of winch `i` as node `node` of bus `spec`, shared with
 /// `winches` (in node order).
-pub fn run(svc: Service, spec: BusSpec, node: u8, winches: Vec<usize>) -> Result<(), Fatal> {
-    let i = svc.winch();
+pub fn run(
+    svc: Service,
+    i: usize,
+    spec: BusSpec,
+    node: u8,
+    winches: Vec<usize>,
+) -> Result<(), Fatal> {
     let who = format!("servo-driver: winch {i}");
     let fail = |e: String| Fatal(format!("{who}: {e}"));
     let dep = svc.deployment.clone();

@@ -1,143 +1,239 @@
 //! The "direct" bus: fake-hardware's typed drive messages (`winch/i/bus_tx`,
-//! `winch/i/bus_rx`), no protocol.
+//! `winch/i/bus_rx`), no protocol. One driver process serves every winch of its bus.
 //!
 //! Consumption rule: drive command k is servo command k; the drive feedback of cycle
 //! k is reported as servo state k. A non-finite command holds the last target.
+//!
+//! * Lockstep: once every winch's servo command k is in (the master waits for them),
+//!   the drive commands of cycle k go out together.
+//! * Realtime: the bus has a slot in every cycle, `realtime.bus_phase` of the cycle
+//!   after its release (a timed wake-up, not one per command). At the slot of cycle k
+//!   each winch's servo command k goes out; a winch whose command is not in gets the
+//!   watchdog's target, flagged late (after `safety.watchdog_cycles` such cycles it
+//!   holds the spring deflection and ramps it to `safety.safe_tension`; when
+//!   commands come back it blends to them over `safety.handover_s`). A command that
+//!   comes after its slot is dropped.
+//!
+//! Either way a cycle's drive commands go out quietly but for the last, which wakes
+//! fake-hardware once for the bus.
 
 use crate::limiter::Limiter;
 use control::{DriveMode, Watchdog};
 use msgs::{topic, DriveCmd, DriveState, Sensor, ServoCmd, NO_STAMP};
-use runtime::{Fatal, Inputs, Mode, Service};
+use runtime::{DriverGroup, Fatal, Inputs, Mode, Pub, Service, Sub};
 use std::time::Duration;
 
-pub fn run(mut svc: Service) -> Result<(), Fatal> {
-    let name = "servo-driver";
-    let i = svc.winch();
+/// One winch's ports.
+struct Ports {
+    cmds: Sub<ServoCmd>,
+    feedback: Sub<DriveState>,
+    sensors: Sub<Sensor>,
+    bus: Pub<DriveCmd>,
+    state: Pub<DriveState>,
+}
+
+/// One winch's drive on the bus.
+struct Axis {
+    winch: usize,
+    limiter: Limiter,
+    /// Realtime only: the master does not wait for a lockstep command.
+    watchdog: Option<Watchdog>,
+    /// The newest servo command in, not yet sent.
+    pending: Option<ServoCmd>,
+    /// The newest servo command's cycle.
+    last_cmd: Option<u64>,
+    measured: Option<Sensor>,
+}
+
+impl Axis {
+    /// Takes in what came: the drive feedback (reported on), the newest sample,
+    /// the servo commands (those of cycles already sent are too late).
+    fn take_in(
+        &mut self,
+        p: &Ports,
+        sent_for: Option<u64>,
+        fail: &dyn Fn(String) -> Fatal,
+    ) -> Result<(), Fatal> {
+        while let Some(s) = p.sensors.receive().map_err(fail)? {
+            self.measured = Some(s);
+        }
+        while let Some(fb) = p.feedback.receive().map_err(fail)? {
+            if self.limiter.last.is_none() {
+                // start from where the drive is, so the first command cannot jump
+                self.limiter.last = Some(fb.theta_target);
+            }
+            if let Some(w) = self.watchdog.as_mut() {
+                w.seed(fb.theta_target);
+            }
+            p.state.send_quiet(&fb).map_err(fail)?;
+        }
+        while let Some(c) = p.cmds.receive().map_err(fail)? {
+            self.last_cmd = Some(self.last_cmd.map_or(c.stamp, |l| l.max(c.stamp)));
+            if sent_for.is_none_or(|s| c.stamp > s) {
+                self.pending = Some(c);
+            }
+        }
+        Ok(())
+    }
+
+    /// The drive command of cycle `k`: servo command k through the watchdog and the
+    /// limiter, or (realtime, none in) the watchdog's own target, flagged late.
+    /// `None`: nothing to send (lockstep without the command, or nothing to hold).
+    fn command(&mut self, k: u64, limited: &mut u64) -> Option<DriveCmd> {
+        let cmd = self.pending.filter(|c| c.stamp == k);
+        let i = self.winch;
+        let fresh = fresh_measurement(self.measured, k);
+        let (wanted, late) = match (self.watchdog.as_mut(), cmd) {
+            (None, Some(c)) => (c.theta_c, false),
+            (None, None) => return None,
+            (Some(w), Some(c)) => {
+                let was = w.mode();
+                let t = w.target(Some(c.theta_c), fresh).unwrap_or(c.theta_c);
+                if was == DriveMode::Watchdog {
+                    tracing::warn!("winch {i}: commands are back at cycle {k}: handing over");
+                }
+                (t, false)
+            }
+            (Some(w), None) => {
+                let was = w.mode();
+                let t = w.target(None, fresh)?;
+                if w.mode() == DriveMode::Watchdog && was != DriveMode::Watchdog {
+                    tracing::warn!(
+                        "winch {i}: no shaft command since cycle {}: the watchdog holds the tension",
+                        self.last_cmd.map_or("-".into(), |c| c.to_string())
+                    );
+                }
+                (t, true)
+            }
+        };
+        let (target, was_limited) = self.limiter.apply(wanted);
+        if was_limited && cmd.is_some_and(|c| c.theta_c.is_finite()) {
+            *limited += 1;
+            tracing::warn!("winch {i}: command of cycle {k} limited");
+        }
+        if cmd.is_some() {
+            self.pending = None;
+        }
+        Some(DriveCmd {
+            stamp: k,
+            theta_target: target,
+            limited: was_limited as u8,
+            late: late as u8,
+            _pad: [0; 2],
+            sent_us: 0.0,
+        })
+    }
+}
+
+/// Runs the driver of the direct bus `group`.
+pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
+    let who = format!("servo-driver[{}]", group.bus);
+    let fail = |e: String| Fatal(format!("{who}: {e}"));
     let d = svc.deployment.servo_driver.clone();
     let td = svc.deployment.td();
     let mode = svc.deployment.deployment.mode;
+    let phase = svc.deployment.realtime.bus_phase;
     let last_cycle = svc.deployment.total_cycles().saturating_sub(1);
     let offline = svc.deployment.scenario().estimator.offline;
-    let mut limiter = Limiter::new(d.max_step.min(d.max_rate * td));
-    // the watchdog guards realtime runs; in lockstep the master waits for commands
-    let mut watchdog = (mode == Mode::Realtime).then(|| {
-        Watchdog::new(
-            svc.deployment.safety,
-            td,
-            offline.k_theta_r,
-            offline.theta_0,
-        )
-    });
-    let cmds = svc.subscriber::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
-    let feedback = svc.subscriber::<DriveState>(&topic::winch(i, topic::BUS_RX))?;
-    let sensors = svc.subscriber::<Sensor>(&topic::winch(i, topic::SENSOR))?;
-    let bus = svc.publisher::<DriveCmd>(&topic::winch(i, topic::BUS_TX))?;
-    let state = svc.publisher::<DriveState>(&topic::winch(i, topic::SERVO_STATE))?;
-    let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
-    // in realtime the drive's state starts the watchdog's cycle; in lockstep it came
-    // before the command and is taken with it (a wake-up less per cycle)
-    let wakers = match mode {
-        Mode::Realtime => vec![cmds.listener(), feedback.listener()],
-        Mode::Lockstep => vec![cmds.listener()],
-    };
-    let inputs = inputs
-        .arm(wakers)
-        .map_err(|e| Fatal(format!("{name}: {e}")))?;
-    let mut done = false;
+    let safety = svc.deployment.safety;
+    let mut ports = Vec::new();
+    let mut axes = Vec::new();
+    for &i in &group.winches {
+        ports.push(Ports {
+            cmds: svc.subscriber::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?,
+            feedback: svc.subscriber::<DriveState>(&topic::winch(i, topic::BUS_RX))?,
+            sensors: svc.subscriber::<Sensor>(&topic::winch(i, topic::SENSOR))?,
+            bus: svc.publisher::<DriveCmd>(&topic::winch(i, topic::BUS_TX))?,
+            state: svc.publisher::<DriveState>(&topic::winch(i, topic::SERVO_STATE))?,
+        });
+        axes.push(Axis {
+            winch: i,
+            limiter: Limiter::new(d.max_step.min(d.max_rate * td)),
+            // the watchdog guards realtime runs; in lockstep the master waits
+            watchdog: (mode == Mode::Realtime)
+                .then(|| Watchdog::new(safety, td, offline.k_theta_r, offline.theta_0)),
+            pending: None,
+            last_cmd: None,
+            measured: None,
+        });
+    }
+    // lockstep: woken by the commands; realtime: by the clock, at the bus slot
+    let inputs = Inputs::new().map_err(fail)?;
+    let inputs = match mode {
+        Mode::Lockstep => inputs.arm(ports.iter().map(|p| p.cmds.listener())),
+        Mode::Realtime => inputs.arm(std::iter::empty()),
+    }
+    .map_err(fail)?;
     let mut limited = 0u64;
-    let mut last_cmd: Option<u64> = None;
     let mut sent_for: Option<u64> = None;
-    let mut measured: Option<Sensor> = None;
-    let mut queued: Vec<ServoCmd> = Vec::with_capacity(64);
+    let mut out: Vec<(usize, DriveCmd)> = Vec::with_capacity(axes.len());
     svc.beat(NO_STAMP, 0);
-    while !svc.stopping() && !done {
-        svc.wait(&inputs, Duration::from_millis(100))?;
-        let err = |e: String| Fatal(format!("{name}: {e}"));
-        while let Some(s) = sensors.receive().map_err(err)? {
-            measured = Some(s);
-        }
-        while let Some(c) = cmds.receive().map_err(err)? {
-            queued.push(c);
-        }
-        let mut feedbacks: Vec<DriveState> = Vec::new();
-        while let Some(fb) = feedback.receive().map_err(err)? {
-            feedbacks.push(fb);
-        }
-        // in time order: the drive state of cycle k starts the cycle, the commands of
-        // the cycles before it came before it; one drive command per cycle
-        let mut commands = queued.drain(..).peekable();
-        for fb in feedbacks.iter().map(Some).chain([None]) {
-            while let Some(c) = commands.next_if(|c| fb.is_none_or(|fb| c.stamp < fb.stamp)) {
-                last_cmd = Some(last_cmd.map_or(c.stamp, |l| l.max(c.stamp)));
-                if sent_for.is_some_and(|s| c.stamp <= s) {
-                    // its cycle has gone out already (the watchdog's): too late
+    while !svc.stopping() && sent_for.is_none_or(|s| s < last_cycle) {
+        // the cycle to serve now, if any
+        let k = match mode {
+            Mode::Lockstep => {
+                svc.wait(&inputs, Duration::from_millis(100))?;
+                for (a, p) in axes.iter_mut().zip(&ports) {
+                    a.take_in(p, sent_for, &fail)?;
+                }
+                let k = sent_for.map_or(0, |s| s + 1);
+                // every winch's command k is in
+                if !axes.iter().all(|a| a.pending.is_some_and(|c| c.stamp == k)) {
                     continue;
                 }
-                let wanted = match watchdog.as_mut() {
-                    Some(w) => {
-                        let was = w.mode();
-                        let t = w
-                            .target(Some(c.theta_c), fresh_measurement(measured, c.stamp))
-                            .unwrap_or(c.theta_c);
-                        if was == DriveMode::Watchdog {
-                            tracing::warn!(
-                                "winch {i}: commands are back at cycle {}: handing over",
-                                c.stamp
-                            );
-                        }
-                        t
+                k
+            }
+            Mode::Realtime => {
+                let next = sent_for.map_or(0, |s| s + 1);
+                match svc.until_phase(next, phase) {
+                    Some(wait) => {
+                        svc.sleep_until(runtime::clock::now_ns() + wait.as_nanos() as u64)
                     }
-                    None => c.theta_c,
+                    // before the first tick: look again soon
+                    None => {
+                        svc.pause(Duration::from_micros(200));
+                        continue;
+                    }
+                }
+                // the newest cycle whose slot has come (a driver woken late skips
+                // the slots it slept through: their drives held, a miss each)
+                let Some(k) = svc.cycle_at_phase(phase).filter(|&k| k >= next) else {
+                    continue;
                 };
-                let (target, was_limited) = limiter.apply(wanted);
-                if was_limited && c.theta_c.is_finite() {
-                    limited += 1;
-                    tracing::warn!("winch {i}: command of cycle {} limited", c.stamp);
+                for (a, p) in axes.iter_mut().zip(&ports) {
+                    a.take_in(p, sent_for, &fail)?;
                 }
-                bus.send(&DriveCmd {
-                    stamp: c.stamp,
-                    theta_target: target,
-                    limited: was_limited as u8,
-                    _pad: [0; 7],
-                })
-                .map_err(err)?;
-                sent_for = Some(c.stamp);
-                done = c.stamp >= last_cycle;
-                svc.done(c.stamp, limited);
+                k
             }
-            let Some(fb) = fb else { break };
-            if limiter.last.is_none() {
-                // start from where the drive is, so the first command cannot jump
-                limiter.last = Some(fb.theta_target);
-            }
-            state.send(fb).map_err(err)?;
-            let k = fb.stamp;
-            let Some(w) = watchdog.as_mut() else { continue };
-            w.seed(fb.theta_target);
-            // no command for the cycle before: the watchdog's target for this one
-            if last_cmd.is_none_or(|c| c + 1 < k) {
-                let fresh = fresh_measurement(measured, k);
-                let was = w.mode();
-                if let Some(t) = w.target(None, fresh) {
-                    let (target, was_limited) = limiter.apply(t);
-                    if w.mode() == DriveMode::Watchdog && was != DriveMode::Watchdog {
-                        tracing::warn!(
-                            "winch {i}: no shaft command since cycle {}: the watchdog holds the tension",
-                            last_cmd.map_or("-".into(), |c| c.to_string())
-                        );
-                    }
-                    bus.send(&DriveCmd {
-                        stamp: k,
-                        theta_target: target,
-                        limited: was_limited as u8,
-                        _pad: [0; 7],
-                    })
-                    .map_err(err)?;
-                    sent_for = Some(k);
-                    done = k >= last_cycle;
-                }
+        };
+        out.clear();
+        for (j, a) in axes.iter_mut().enumerate() {
+            if let Some(c) = a.command(k, &mut limited) {
+                out.push((j, c));
             }
         }
+        let sent_us = svc.sent_us(k);
+        send(&ports, &mut out, sent_us, &fail)?;
+        sent_for = Some(k);
+        svc.done(k, limited);
+    }
+    Ok(())
+}
+
+/// Puts a cycle's drive commands (each with its axis) on the bus: all quietly but
+/// the last, which wakes fake-hardware once for the bus.
+fn send(
+    ports: &[Ports],
+    out: &mut [(usize, DriveCmd)],
+    sent_us: f32,
+    fail: &dyn Fn(String) -> Fatal,
+) -> Result<(), Fatal> {
+    for (j, c) in out.iter_mut() {
+        c.sent_us = sent_us;
+        ports[*j].bus.send_quiet(c).map_err(fail)?;
+    }
+    if let Some((j, _)) = out.last() {
+        ports[*j].bus.notify().map_err(fail)?;
     }
     Ok(())
 }

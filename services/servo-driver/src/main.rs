@@ -1,13 +1,16 @@
-//! servo-driver: one per winch. Takes the controller's shaft commands to the drive,
-//! limiting the step and rate of θ_c, and reports the drive's feedback. The drive is
-//! on the "direct" bus (fake-hardware's typed messages, [`direct`]) or on a CANopen
-//! bus, in-memory or SocketCAN ([`canbus`]): the same limiter and watchdog decide
-//! the target, the bus carries it.
+//! servo-driver: one per bus (or, with `servo_driver.processes = "per-winch"`, one
+//! per winch). Takes the controllers' shaft commands to the drives, limiting the
+//! step and rate of θ_c, and reports the drives' feedback. The drives are on the
+//! "direct" bus (fake-hardware's typed messages, [`direct`]) or on a CANopen bus,
+//! in-memory or SocketCAN ([`canbus`]): the same limiter and watchdog decide each
+//! target, the bus carries them. A driver that dies takes its bus's axes to their
+//! fail-safe together: the drives hold, and its successor brings them back.
 //!
-//! Realtime watchdog: when no command came for the cycle before, the driver sends
-//! its own target for the cycle; after `safety.watchdog_cycles` such cycles it holds
-//! the spring deflection (constant tension) and ramps it to `safety.safe_tension`,
-//! and when commands come back it blends to them over `safety.handover_s`.
+//! Realtime watchdog: when a winch's command of a cycle did not come in time, the
+//! driver sends its own target for the cycle; after `safety.watchdog_cycles` such
+//! cycles it holds the spring deflection (constant tension) and ramps it to
+//! `safety.safe_tension`, and when commands come back it blends to them over
+//! `safety.handover_s`.
 
 mod canbus;
 mod direct;
@@ -22,12 +25,24 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<(), Fatal> {
     let svc = Service::start(ServiceKind::ServoDriver)?;
-    let i = svc.winch();
-    match svc.deployment.drive_link(i) {
-        Ok(DriveLink::Direct) => direct::run(svc),
+    let group = svc
+        .deployment
+        .driver_group(svc.args.bus.as_deref(), svc.args.winch)
+        .map_err(|e| Fatal(format!("servo-driver: {e}")))?;
+    let first = group.winches[0];
+    match svc.deployment.drive_link(first) {
+        Ok(DriveLink::Direct) => direct::run(svc, group),
         Ok(DriveLink::CanOpen {
             bus, node, winches, ..
-        }) => canbus::run(svc, bus, node, winches),
-        Err(e) => Err(Fatal(format!("servo-driver: winch {i}: {e}"))),
+        }) => {
+            if group.winches.len() > 1 {
+                return Err(Fatal(format!(
+                    "servo-driver[{}]: one process for several CANopen drives is not built yet: set servo_driver.processes = \"per-winch\"",
+                    group.bus
+                )));
+            }
+            canbus::run(svc, first, bus, node, winches)
+        }
+        Err(e) => Err(Fatal(format!("servo-driver[{}]: {e}", group.bus))),
     }
 }

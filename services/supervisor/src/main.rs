@@ -39,6 +39,8 @@ struct Beat {
 struct Proc {
     kind: ServiceKind,
     winch: Option<usize>,
+    /// A servo driver of a whole bus: the bus.
+    bus: Option<String>,
     args: Vec<String>,
     child: Option<Child>,
     state: ProcState,
@@ -56,6 +58,8 @@ struct Proc {
     takeover: bool,
     /// The CPUs it runs on (`None`: wherever the scheduler puts it).
     cpus: Option<Vec<usize>>,
+    /// Its SCHED_FIFO priority (`None`: the normal class).
+    priority: Option<i32>,
 }
 
 /// A generation on its way out after a hot swap.
@@ -71,9 +75,10 @@ struct Retiring {
 
 impl Proc {
     fn label(&self) -> String {
-        match self.winch {
-            Some(w) => format!("{}[{w}]", self.kind.binary()),
-            None => self.kind.binary().to_string(),
+        match (self.winch, &self.bus) {
+            (Some(w), _) => format!("{}[{w}]", self.kind.binary()),
+            (None, Some(b)) => format!("{}[{b}]", self.kind.binary()),
+            (None, None) => self.kind.binary().to_string(),
         }
     }
 
@@ -137,13 +142,23 @@ fn spawn(dir: &Path, p: &mut Proc) -> Result<(), Fatal> {
     if let Some(cpus) = &p.cpus {
         runtime::affinity::pin(&mut cmd, cpus);
     }
+    if let Some(prio) = p.priority {
+        runtime::realtime::fifo(&mut cmd, prio);
+    }
     let child = cmd
         .args(&args)
         .stdin(Stdio::null())
         .stdout(Stdio::inherit())
         .stderr(Stdio::inherit())
         .spawn()
-        .map_err(|e| Fatal(format!("supervisor: cannot start {}: {e}", p.label())))?;
+        .map_err(|e| match p.priority {
+            Some(prio) if e.raw_os_error().is_some() => Fatal(runtime::realtime::refusal(
+                &format!("supervisor: {}", p.label()),
+                prio,
+                &e,
+            )),
+            _ => Fatal(format!("supervisor: cannot start {}: {e}", p.label())),
+        })?;
     p.child = Some(child);
     p.state = ProcState::Starting;
     p.started = Instant::now();
@@ -311,10 +326,15 @@ fn run() -> Result<(), Fatal> {
         if let Some(w) = winch {
             a.extend(["--winch".to_string(), w.to_string()]);
         }
+        let bus = extra
+            .iter()
+            .position(|x| x == "--bus")
+            .and_then(|j| extra.get(j + 1).cloned());
         a.extend(extra);
         Proc {
             kind,
             winch,
+            bus,
             args: a,
             child: None,
             state: ProcState::Starting,
@@ -328,6 +348,7 @@ fn run() -> Result<(), Fatal> {
             binary: None,
             takeover: false,
             cpus: dep.supervisor.cpus(kind, lockstep, picked),
+            priority: dep.realtime.priority(kind, !lockstep),
         }
     };
     if let Some(l) = &log {
@@ -339,14 +360,18 @@ fn run() -> Result<(), Fatal> {
     }
     procs.push(base(ServiceKind::SensorAcq, None, vec![]));
     procs.push(base(ServiceKind::OuterLoop, None, vec![]));
-    for kind in [
-        ServiceKind::Estimator,
-        ServiceKind::WinchController,
-        ServiceKind::ServoDriver,
-    ] {
+    for kind in [ServiceKind::Estimator, ServiceKind::WinchController] {
         for w in 0..dep.winches() {
             procs.push(base(kind, Some(w), vec![]));
         }
+    }
+    // a driver per bus (or per winch)
+    let per_winch = dep.servo_driver.processes == runtime::DriverProcesses::PerWinch;
+    for g in dep.driver_groups() {
+        procs.push(match per_winch {
+            true => base(ServiceKind::ServoDriver, Some(g.winches[0]), vec![]),
+            false => base(ServiceKind::ServoDriver, None, vec!["--bus".into(), g.bus]),
+        });
     }
     let fh_extra = log
         .iter()

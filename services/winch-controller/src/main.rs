@@ -3,8 +3,9 @@
 //! with the stamps (and estimate generation) it consumed.
 //!
 //! Consumption rule: cycle k uses sensor k, force command k and estimate k (lockstep:
-//! waits for all three). In realtime, once sensor k is here it waits at most 40 % of
-//! a cycle for estimate k, then uses the newest estimate younger than
+//! waits for all three). It wakes on the estimate, which comes last. In realtime it
+//! waits for estimate k until 40 % of cycle k after its release, then uses the newest
+//! estimate younger than
 //! `safety.estimate_max_age_s` without its prediction (or the offline parameters),
 //! and the newest target force; one older than two cycles is the outer loop's
 //! silence: the last one is held for `safety.force_hold_s`, then ramped to
@@ -12,6 +13,7 @@
 //! stamps, and the same rules give the same command.
 
 use msgs::{topic, EstimateMsg, ForceCmd, Plan, Sensor, ServiceKind, ServoCmd, NO_STAMP};
+use runtime::clock::now_ns;
 use runtime::{Fatal, Inbox, Inputs, Mode, Service};
 use std::time::{Duration, Instant};
 
@@ -40,24 +42,19 @@ fn run() -> Result<(), Fatal> {
     let replay = svc.args.replay;
     let out = svc.publisher::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
-    // what can complete a cycle: in lockstep the estimate always comes last (it
-    // needs the sensor sample and the force command), in realtime the sensor sample
-    // starts the estimate wait
-    let wakers = match (mode, svc.args.replay) {
-        (_, true) => vec![estimates.listener(), plans.listener()],
-        (Mode::Lockstep, false) => vec![estimates.listener()],
-        (Mode::Realtime, false) => vec![sensors.listener(), estimates.listener()],
+    // what completes a cycle: the estimate always comes last (it needs the sensor
+    // sample, and in lockstep the force command); in realtime a missing one is
+    // waited out until ESTIMATE_WAIT of the cycle (a timed wake-up)
+    let wakers = match svc.args.replay {
+        true => vec![estimates.listener(), plans.listener()],
+        false => vec![estimates.listener()],
     };
     let inputs = inputs
         .arm(wakers)
         .map_err(|e| Fatal(format!("{name}: {e}")))?;
-    // realtime: look again within the cycle (the stale-estimate rule); lockstep:
-    // nothing happens until the estimate
-    let timeout = match mode {
-        Mode::Realtime => Duration::from_secs_f64(td * 0.2).min(Duration::from_millis(100)),
-        Mode::Lockstep => Duration::from_millis(100),
-    };
-    let (mut s_box, mut f_box, mut e_box) = (Inbox::new(64), Inbox::new(64), Inbox::new(64));
+    let idle = Duration::from_millis(100);
+    let (mut s_box, mut f_box, mut e_box): (Inbox<Sensor>, Inbox<ForceCmd>, Inbox<EstimateMsg>) =
+        (Inbox::new(64), Inbox::new(64), Inbox::new(64));
     let mut p_box = Inbox::new(64);
     let mut next: u64 = 0;
     let mut sensor_seen: Option<(u64, Instant)> = None;
@@ -71,6 +68,16 @@ fn run() -> Result<(), Fatal> {
     let mut generation = 0u64;
     svc.beat(NO_STAMP, 0);
     while !svc.stopping() && !done {
+        // realtime: at the latest when the cycle under way gives up on its estimate
+        let timeout = match (mode, replay) {
+            (Mode::Realtime, false) => {
+                let k = s_box.first_from(next).map_or(next, |s| s.stamp);
+                svc.until_phase(k, ESTIMATE_WAIT)
+                    .map_or(Duration::from_secs_f64(0.2 * td), |d| d.max(MIN_WAIT))
+                    .min(idle)
+            }
+            _ => idle,
+        };
         svc.wait(&inputs, timeout)?;
         let err = |e: String| Fatal(format!("{name}: {e}"));
         while let Some(m) = sensors.receive().map_err(err)? {
@@ -128,23 +135,34 @@ fn run() -> Result<(), Fatal> {
                         _ => break,
                     },
                     Mode::Realtime => {
-                        let since = match sensor_seen {
-                            Some((sk, at)) if sk == k => at,
-                            _ => {
-                                let now = Instant::now();
-                                sensor_seen = Some((k, now));
-                                now
+                        let e = e_box.get(k);
+                        // the estimate's time is up at ESTIMATE_WAIT of the cycle (or,
+                        // before the first tick, that long after the sample came)
+                        let waited_out = match svc.due_ns(k) {
+                            Some(due) => now_ns() >= due + (ESTIMATE_WAIT * td * 1e9) as u64,
+                            None => {
+                                let since = match sensor_seen {
+                                    Some((sk, at)) if sk == k => at,
+                                    _ => {
+                                        let now = Instant::now();
+                                        sensor_seen = Some((k, now));
+                                        now
+                                    }
+                                };
+                                since.elapsed().as_secs_f64() >= ESTIMATE_WAIT * td
                             }
                         };
-                        let e = e_box.get(k);
-                        if e.is_none() && since.elapsed().as_secs_f64() < 0.4 * td {
+                        if e.is_none() && !waited_out {
                             break;
                         }
                         // a missing estimate: the last one, while it is young enough
                         let e = e
                             .or(last_estimate)
                             .filter(|e| (k - e.stamp) as f64 * td <= safety.estimate_max_age_s);
-                        (f_box.get(k).or(f_box.latest_up_to(k)).or(last_force), e)
+                        // the newest up to k; a controller started after those
+                        // went out (a trajectory's are sent ahead) has later ones only
+                        let f = f_box.get(k).or(f_box.latest_up_to(k)).or(last_force);
+                        (f.or(f_box.first_from(k)), e)
                     }
                 };
                 (k, s, f, e, None)
@@ -168,6 +186,7 @@ fn run() -> Result<(), Fatal> {
             }
             // a hold goes out too (θ_c NaN): the driver keeps its target, and the
             // master's cycle is not left waiting
+            let sent_us = svc.sent_us(k);
             out.send(&ServoCmd {
                 stamp: k,
                 sensor_stamp: s.stamp,
@@ -180,7 +199,8 @@ fn run() -> Result<(), Fatal> {
                     .unwrap_or(e.map_or(0, |e| e.generation)),
                 theta_c,
                 held: was_held as u8,
-                _pad: [0; 7],
+                _pad: [0; 3],
+                sent_us,
             })
             .map_err(err)?;
             if last_force.is_none_or(|l| f.stamp > l.stamp) {
@@ -203,6 +223,13 @@ fn run() -> Result<(), Fatal> {
     }
     Ok(())
 }
+
+/// Realtime: how far into its cycle (a fraction of it) a controller waits for the
+/// cycle's estimate before it goes on without (with the newest, or the offline
+/// parameters).
+const ESTIMATE_WAIT: f64 = 0.4;
+/// The shortest timed wait (a deadline just past is acted on at the next look).
+const MIN_WAIT: Duration = Duration::from_micros(20);
 
 /// Cycles a target force may lag its cycle and still count as the outer loop's
 /// (it is computed on the master's tick, which comes after the samples).

@@ -304,7 +304,7 @@ mod tests {
                         theta_s: r.theta_s[k],
                         f: r.f[k],
                         valid: 1,
-                        _pad: [0; 7],
+                        ..Sensor::default()
                     },
                 ))
                 .expect("append");
@@ -314,6 +314,7 @@ mod tests {
                         stamp,
                         f_c: r.f_c[k],
                         f_c_at_sample: r.f_c[k],
+                        ..ForceCmd::default()
                     },
                 ))
                 .expect("append");

@@ -1,5 +1,6 @@
 //! `winch`: the front door of the winch stack.
 
+mod bench;
 mod chaos;
 mod diagnose_cmd;
 mod logfile;
@@ -67,6 +68,11 @@ enum Command {
     Diagnose(diagnose_cmd::DiagnoseArgs),
     /// Prove the discrepancy tool on simulated recordings with concealed effects.
     DiagnoseBench(diagnose_cmd::BenchArgs),
+    /// Benchmarks of the stack on this machine.
+    Bench {
+        #[command(subcommand)]
+        command: bench::BenchCommand,
+    },
 }
 
 fn main() -> ExitCode {
@@ -94,6 +100,7 @@ fn main() -> ExitCode {
         Command::Log { command } => logfile::log(&command),
         Command::Diagnose(args) => diagnose_cmd::run_diagnose(&args),
         Command::DiagnoseBench(args) => diagnose_cmd::run_bench(&args),
+        Command::Bench { command } => bench::run(&command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,6 +1,7 @@
 //! `winch up`: runs a deployment under the supervisor and prints a short result.
 
 use crate::logfile;
+use record::runlog;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -26,8 +27,49 @@ pub struct UpArgs {
     pub record: Option<PathBuf>,
 }
 
-/// Runs it.
+/// What a run did: its result, and what its processes cost.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The deployment as it ran.
+    pub deployment: runtime::Deployment,
+    /// The log's result.
+    pub summary: runlog::RunSummary,
+    /// Wall time, start-up and shut-down included [s].
+    pub wall_s: f64,
+    /// CPU time of every process of the run (the supervisor and all it started) [s].
+    pub cpu_s: f64,
+    /// CPU time by service over the run [s] and how many processes had it (the
+    /// supervisor's last status; restarted processes count from their restart).
+    pub cpu_by_service: Vec<(String, f64, usize)>,
+    /// The run log.
+    pub log: PathBuf,
+}
+
+/// Runs it and prints the result.
 pub fn run(a: &UpArgs) -> Result<(), String> {
+    let o = execute(a)?;
+    print(&o);
+    if o.summary.dropped > 0 {
+        return Err(format!(
+            "the logger could not take {} samples: the log {} is incomplete",
+            o.summary.dropped,
+            o.log.display()
+        ));
+    }
+    Ok(())
+}
+
+/// CPU time of this process's waited-for descendants so far [s].
+fn children_cpu_s() -> f64 {
+    // SAFETY: a zeroed rusage is valid; getrusage fills it
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) };
+    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+    t(ru.ru_utime) + t(ru.ru_stime)
+}
+
+/// Runs a deployment under the supervisor and reads its result.
+pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
     let text = std::fs::read_to_string(&a.config)
         .map_err(|e| format!("{}: cannot read: {e}", a.config.display()))?;
     let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
@@ -98,6 +140,7 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
         .unwrap_or_else(|_| run_dir.join("iox2"));
     let supervisor = sibling("supervisor")?;
     let started = std::time::Instant::now();
+    let cpu_before = children_cpu_s();
     let status = Command::new(&supervisor)
         .arg("--config")
         .arg(&dep_file)
@@ -109,6 +152,7 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
         .status()
         .map_err(|e| format!("cannot start {}: {e}", supervisor.display()))?;
     let wall = started.elapsed().as_secs_f64();
+    let cpu_s = children_cpu_s() - cpu_before;
     let last_status = crate::status::read(&run_dir).ok();
     if chosen_dir.is_none() {
         let _ = std::fs::remove_dir_all(&run_dir);
@@ -125,8 +169,34 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
         ));
     }
     let summary = logfile::summarize(&record)?;
+    let mut cpu_by_service: Vec<(String, f64, usize)> = Vec::new();
+    for p in last_status.iter().flat_map(|s| &s.processes) {
+        match cpu_by_service.iter_mut().find(|(n, _, _)| *n == p.service) {
+            Some((_, t, k)) => {
+                *t += p.cpu_total_s;
+                *k += 1;
+            }
+            None => cpu_by_service.push((p.service.clone(), p.cpu_total_s, 1)),
+        }
+    }
+    Ok(Outcome {
+        deployment: dep,
+        summary,
+        wall_s: wall,
+        cpu_s,
+        cpu_by_service,
+        log: record,
+    })
+}
+
+/// Prints a run's result.
+pub fn print(o: &Outcome) {
+    let dep = &o.deployment;
+    let summary = &o.summary;
+    let wall = o.wall_s;
     println!(
-        "{name}: {} mode, {:.1} s simulated in {wall:.2} s wall ({:.1}× real time, start-up and shut-down included)",
+        "{}: {} mode, {:.1} s simulated in {wall:.2} s wall ({:.1}× real time, start-up and shut-down included)",
+        dep.deployment.name,
         dep.deployment.mode.as_str(),
         summary.duration_s,
         summary.duration_s / wall.max(1e-9)
@@ -141,13 +211,40 @@ pub fn run(a: &UpArgs) -> Result<(), String> {
         "  deadline misses {} (cycles in which a winch's command came late), cycles {}, log {}",
         summary.missed,
         summary.cycles,
-        record.display()
+        o.log.display()
     );
     if dep.deployment.mode == runtime::Mode::Realtime {
         let [p50, p99, max] = summary.lateness_us;
         println!("  release lateness p50 {p50:.0} µs, p99 {p99:.0} µs, max {max:.0} µs");
+        if !summary.late_by_stage.is_empty() {
+            println!(
+                "  late at: {}",
+                record::timing::describe(&summary.late_by_stage)
+            );
+        }
+        let cores = runtime::affinity::allowed().map_or(1, |c| c.len().max(1));
+        let cycles = summary.cycles.max(1) as f64;
+        let per: Vec<String> = o
+            .cpu_by_service
+            .iter()
+            .map(|(name, t, n)| match n {
+                1 => format!("{name} {:.0}", t / cycles * 1e6),
+                _ => format!("{name} {:.0} ×{n}", t / *n as f64 / cycles * 1e6),
+            })
+            .collect();
+        println!(
+            "  CPU {:.1} % of {cores} cores ({:.2} s in {wall:.2} s); µs per cycle: {}",
+            100.0 * o.cpu_s / wall.max(1e-9) / cores as f64,
+            o.cpu_s,
+            per.join(", ")
+        );
     }
-    Ok(())
+    if summary.dropped > 0 {
+        println!(
+            "  dropped {} samples the logger could not take: the log is incomplete",
+            summary.dropped
+        );
+    }
 }
 
 /// A binary beside this one.
