@@ -33,6 +33,9 @@ pub struct IoxBus {
     spec: String,
     malformed: u64,
     pending: std::collections::VecDeque<(CanFrame, u64)>,
+    /// The frames of one receive, sorted into send order (kept: no allocation per
+    /// cycle).
+    batch: Vec<CanFrameMsg>,
 }
 
 impl IoxBus {
@@ -49,6 +52,7 @@ impl IoxBus {
             spec,
             malformed: 0,
             pending: std::collections::VecDeque::with_capacity(64),
+            batch: Vec::with_capacity(64),
         })
     }
 
@@ -95,18 +99,18 @@ impl IoxBus {
     pub fn recv_sent(&mut self) -> Result<Option<(CanFrame, u64)>, BusError> {
         if self.pending.is_empty() {
             // everything sent so far, in the order it was sent (a bus's order)
-            let mut batch: Vec<CanFrameMsg> = Vec::new();
+            self.batch.clear();
             while let Some(m) = self.rx.receive().map_err(|reason| BusError::Io {
                 spec: self.spec.clone(),
                 op: "recv",
                 reason,
             })? {
                 if m.sender != self.sender {
-                    batch.push(m);
+                    self.batch.push(m);
                 }
             }
-            batch.sort_by_key(|m| m.sent_ns);
-            for m in batch {
+            self.batch.sort_by_key(|m| m.sent_ns);
+            for m in self.batch.drain(..) {
                 match CanFrame::from_parts(m.id, m.len, m.data) {
                     Ok(f) => self.pending.push_back((f, m.sent_ns)),
                     Err(_) => self.malformed += 1,

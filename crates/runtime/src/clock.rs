@@ -40,10 +40,36 @@ pub fn sleep_until(ns: u64) {
 /// Cycles of lateness a process keeps for its p99 (a few seconds at 1 kHz).
 pub const WINDOW: usize = 4096;
 
-/// The lateness of a process's recent cycles: a fixed ring, no allocation per cycle.
+/// Histogram bins: 1 µs wide below [`FINE_US`], then each 1/8 of an octave wider.
+const FINE_US: usize = 1024;
+const BINS: usize = FINE_US + 8 * 10;
+
+/// The bin of a lateness [µs] (negative: 0).
+fn bin(us: f32) -> usize {
+    let us = us.max(0.0);
+    if us < FINE_US as f32 {
+        return us as usize;
+    }
+    let octaves = (us / FINE_US as f32).log2();
+    (FINE_US + (octaves * 8.0) as usize).min(BINS - 1)
+}
+
+/// The lower edge of a bin [µs].
+fn edge(b: usize) -> f32 {
+    if b < FINE_US {
+        b as f32
+    } else {
+        FINE_US as f32 * 2f32.powf((b - FINE_US) as f32 / 8.0)
+    }
+}
+
+/// The lateness of a process's recent cycles: a fixed ring and the histogram of
+/// what it holds, so that a heartbeat's p99 costs a walk of the bins, not a sort,
+/// and nothing is allocated after the start.
 #[derive(Clone, Debug)]
 pub struct Lateness {
     ring: Box<[f32; WINDOW]>,
+    hist: Box<[u16; BINS]>,
     len: usize,
     next: usize,
     max: f32,
@@ -53,6 +79,7 @@ impl Default for Lateness {
     fn default() -> Self {
         Lateness {
             ring: Box::new([0.0; WINDOW]),
+            hist: Box::new([0; BINS]),
             len: 0,
             next: 0,
             max: 0.0,
@@ -63,21 +90,32 @@ impl Default for Lateness {
 impl Lateness {
     /// Records one cycle's lateness [µs].
     pub fn record(&mut self, us: f32) {
+        if self.len == WINDOW {
+            self.hist[bin(self.ring[self.next])] -= 1;
+        }
         self.ring[self.next] = us;
+        self.hist[bin(us)] += 1;
         self.next = (self.next + 1) % WINDOW;
         self.len = (self.len + 1).min(WINDOW);
         self.max = self.max.max(us);
     }
 
-    /// The 99th percentile over the window [µs] (0 with no cycles).
+    /// The 99th percentile over the window [µs] (0 with no cycles): to 1 µs below
+    /// 1 ms, to 9 % above.
     pub fn p99(&self) -> f32 {
         if self.len == 0 {
             return 0.0;
         }
-        // a selection, not a sort: every heartbeat asks
-        let mut v = self.ring[..self.len].to_vec();
-        let i = ((self.len - 1) as f64 * 0.99).round() as usize;
-        *v.select_nth_unstable_by(i, f32::total_cmp).1
+        // the value of rank round(0.99 (n − 1)) from the bottom
+        let rank = ((self.len - 1) as f64 * 0.99).round() as usize;
+        let mut seen = 0;
+        for (b, &n) in self.hist.iter().enumerate() {
+            seen += n as usize;
+            if seen > rank {
+                return edge(b);
+            }
+        }
+        self.max
     }
 
     /// The largest lateness since the start [µs].
@@ -92,6 +130,7 @@ impl Lateness {
 pub struct CycleClock {
     td_ns: f64,
     epoch_ns: Option<f64>,
+    newest: Option<u64>,
 }
 
 impl CycleClock {
@@ -100,6 +139,7 @@ impl CycleClock {
         CycleClock {
             td_ns: td * 1e9,
             epoch_ns: None,
+            newest: None,
         }
     }
 
@@ -107,7 +147,13 @@ impl CycleClock {
     pub fn calibrate(&mut self, stamp: u64, release_ns: u64) {
         if release_ns > 0 {
             self.epoch_ns = Some(release_ns as f64 - stamp as f64 * self.td_ns);
+            self.newest = self.newest.max(Some(stamp));
         }
+    }
+
+    /// The newest cycle a tick has released, once one has.
+    pub fn newest(&self) -> Option<u64> {
+        self.newest
     }
 
     /// The newest cycle whose point `frac` of a cycle after its release has come by
@@ -166,6 +212,13 @@ mod tests {
         }
         assert_eq!(l.p99(), 1.0);
         assert_eq!(l.max(), 99.0);
+        // above a millisecond the bins are an eighth of an octave wide
+        for _ in 0..WINDOW {
+            l.record(3000.0);
+        }
+        let p = l.p99();
+        assert!(p <= 3000.0 && p > 3000.0 / 1.1, "{p}");
+        assert!(bin(1e9) == BINS - 1 && bin(-5.0) == 0);
     }
 
     #[test]

@@ -160,6 +160,7 @@ pub struct Service {
     lateness: clock::Lateness,
     force_sq: f64,
     force_n: u32,
+    retired: bool,
 }
 
 /// How often a service says it is alive [ns], whether or not cycles run.
@@ -235,6 +236,7 @@ impl Service {
             lateness: clock::Lateness::default(),
             force_sq: 0.0,
             force_n: 0,
+            retired: false,
         })
     }
 
@@ -301,6 +303,13 @@ impl Service {
         }
     }
 
+    /// Realtime: the newest cycle the master has released (`None` in lockstep and
+    /// before the first tick).
+    pub fn newest_cycle(&mut self) -> Option<u64> {
+        self.take_ticks();
+        self.clock.newest()
+    }
+
     /// Realtime: when cycle `k` is (or was) released, CLOCK_MONOTONIC [ns], once a
     /// tick of the master has told; `None` in lockstep and before the first tick.
     pub fn due_ns(&mut self, k: u64) -> Option<u64> {
@@ -342,7 +351,14 @@ impl Service {
 
     /// Marks cycle `k` handled (its output sent): records its lateness in realtime,
     /// and `late`, the service's own count of abnormal cycles, for the heartbeat.
+    /// After the run's last cycle the process leaves the real-time class: what it
+    /// does then (its teardown, the unlocking of its memory) must not hold up the
+    /// others' last cycle.
     pub fn done(&mut self, k: u64, late: u64) {
+        if k + 1 >= self.deployment.total_cycles() && !self.retired {
+            realtime::retire();
+            self.retired = true;
+        }
         self.take_ticks();
         let now = clock::now_ns();
         if let Some(us) = self.clock.lateness_us(k, now) {

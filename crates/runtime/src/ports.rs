@@ -7,6 +7,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use std::cell::OnceCell;
 use std::fmt::Debug;
@@ -117,6 +118,9 @@ impl<T: Payload> Pub<T> {
             .notifier_builder()
             .create()
             .map_err(|e| format!("cannot notify on `{topic}`: {e:?}"))?;
+        // connect to the subscribers there are now, not in the first cycle's send
+        let _ = publisher.update_connections();
+        let _ = notifier.update_connections();
         Ok(Pub {
             publisher,
             notifier,
@@ -201,6 +205,8 @@ impl<T: Payload> Sub<T> {
             .buffer_size(buffer)
             .create()
             .map_err(|e| format!("cannot subscribe to `{topic}`: {e:?}"))?;
+        // connect to the publishers there are now, not in the first cycle's receive
+        let _ = subscriber.update_connections();
         Ok(Sub {
             subscriber,
             events,

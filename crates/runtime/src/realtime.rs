@@ -175,6 +175,17 @@ pub fn no_timer_slack() {
     unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
 }
 
+/// This process leaves the real-time class for the normal one, at a low weight
+/// (its work is done: what it does now must not hold up those still working).
+pub fn retire() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: this process's own policy and nice value
+    unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_OTHER, &param);
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+    }
+}
+
 /// This process's scheduling policy and priority, as the kernel has them.
 pub fn current() -> (i32, i32) {
     // SAFETY: plain queries of this process

@@ -3,7 +3,8 @@
 //! its generation and the stamps it consumed.
 //!
 //! Consumption rule: cycle k's estimate uses sensor k and force command k (lockstep:
-//! waits for both); in realtime it wakes on the sample only, and a force command k
+//! waits for both); in realtime it wakes on the sample only (once it has had a
+//! target force), and a force command k
 //! not in yet is replaced by the newest one before it, whose target was in force
 //! when the sample was taken ([`msgs::ForceCmd::target_at_sample`]). In a replay
 //! (`--replay`) the plan of cycle k names the two stamps.
@@ -90,7 +91,11 @@ fn run() -> Result<(), Fatal> {
         // realtime: the sample only (the cycle's target force is taken as it is);
         // lockstep: the sample once the cycle's force is in
         let lacks_only_the_sample = !replay
-            && (mode == Mode::Realtime || (f_box.get(next).is_some() && s_box.get(next).is_none()));
+            && match mode {
+                // once it has had a target force (not before the outer loop's first)
+                Mode::Realtime => f_box.first_from(0).is_some(),
+                Mode::Lockstep => f_box.get(next).is_some() && s_box.get(next).is_none(),
+            };
         let inputs = if lacks_only_the_sample { &sample } else { &any };
         svc.wait(inputs, Duration::from_millis(100))?;
         while let Some(s) = sensors.receive().map_err(err)? {

@@ -22,6 +22,15 @@ use std::time::Duration;
 /// well within the subscribers' buffers (`runtime::ports::BUFFER`), and more than the
 /// fastest lockstep run makes between two of the logger's polls.
 const LOG_WINDOW: u64 = 256;
+/// Realtime: how soon after cycle 0 is through cycle 1 is released [ns].
+///
+/// START: cycle 0 is the run's first cycle for every process, whose first sends and
+/// receives connect its ports to their peers (a few hundred µs each on this VM) and
+/// whose code runs for the first time; so cycle 0 is released when every process is
+/// ready and has no deadline (as in lockstep), and the realtime schedule, cycle k at
+/// epoch + k·T_d, starts when it is through. Every process learns the schedule from
+/// the ticks.
+const START_LEAD_NS: u64 = 200_000;
 /// How long the drives may take to be brought up before cycle 0 [ns].
 const POWER_ON_NS: u64 = 30_000_000_000;
 
@@ -88,8 +97,10 @@ fn run() -> Result<(), Fatal> {
         Mode::Lockstep => 0.0,
     };
     let total = world.total_cycles();
-    let epoch = now_ns();
-    let due = |k: u64| epoch + (k as f64 * td_ns) as u64;
+    // realtime: cycle k is due at epoch + k·T_d; the epoch is set again once cycle 0
+    // is through (see START)
+    let mut epoch = now_ns();
+    let due = |epoch: u64, k: u64| epoch + (k as f64 * td_ns) as u64;
     let mut logged: Option<u64> = None;
     let mut misses = 0u64;
     let mut commands: Vec<Option<Command>> = vec![None; n];
@@ -125,7 +136,10 @@ fn run() -> Result<(), Fatal> {
         let k = world.cycle();
         let (release_ns, lateness_us) = match mode {
             Mode::Lockstep => (0, 0.0),
-            Mode::Realtime => (due(k), now_ns().saturating_sub(due(k)) as f64 * 1e-3),
+            Mode::Realtime => (
+                due(epoch, k),
+                now_ns().saturating_sub(due(epoch, k)) as f64 * 1e-3,
+            ),
         };
         let t = world.time();
         drives.start_cycle(k, |i| world.winch_state(i).theta_s)?;
@@ -173,8 +187,9 @@ fn run() -> Result<(), Fatal> {
         .map_err(err)?;
         // every winch's drive command of this cycle
         let deadline = match mode {
-            Mode::Lockstep => now_ns() + lockstep_timeout_ns,
-            Mode::Realtime => due(k) + (0.999 * td_ns) as u64,
+            Mode::Realtime if k > 0 => due(epoch, k) + (0.999 * td_ns) as u64,
+            // cycle 0 is every process's first: it has no deadline (START)
+            _ => now_ns() + lockstep_timeout_ns,
         };
         commands.iter_mut().for_each(|c| *c = None);
         while !svc.stopping() {
@@ -197,7 +212,7 @@ fn run() -> Result<(), Fatal> {
                         theta: command_of(sp, world.servo_input(i)),
                         late: false,
                         bus_us: match mode {
-                            Mode::Realtime => now_ns().saturating_sub(due(k)) as f32 * 1e-3,
+                            Mode::Realtime => now_ns().saturating_sub(due(epoch, k)) as f32 * 1e-3,
                             Mode::Lockstep => 0.0,
                         },
                     });
@@ -257,19 +272,20 @@ fn run() -> Result<(), Fatal> {
             }
         }
         world.advance();
+        if mode == Mode::Realtime && k == 0 {
+            // the schedule starts now that every process is through its first cycle
+            epoch = (now_ns() + START_LEAD_NS).saturating_sub(td_ns as u64);
+        }
         svc.done(k, misses);
         // realtime: the next cycle is due on the clock; a paced lockstep run goes no
         // faster than its pace
         let next = match (mode, pace) {
-            (Mode::Realtime, _) => Some(due(k + 1)),
+            (Mode::Realtime, _) => Some(due(epoch, k + 1)),
             (Mode::Lockstep, Some(p)) => Some(epoch + ((k + 1) as f64 * td_ns / p) as u64),
             (Mode::Lockstep, None) => None,
         };
         if let Some(next) = next {
-            let now = now_ns();
-            if next > now {
-                std::thread::sleep(Duration::from_nanos(next - now));
-            }
+            runtime::clock::sleep_until(next);
         }
     }
     svc.beat(world.cycle(), misses);

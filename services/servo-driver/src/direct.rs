@@ -125,6 +125,10 @@ impl Axis {
     }
 }
 
+/// How often a realtime driver looks for what it waits for outside its bus slots
+/// (the first tick, the run's first cycle's commands, a cycle's tick).
+const FIRST_CYCLE_POLL: Duration = Duration::from_micros(50);
+
 /// Runs the driver of the direct bus `group`.
 pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
     let who = format!("servo-driver[{}]", group.bus);
@@ -185,25 +189,41 @@ pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
             }
             Mode::Realtime => {
                 let next = sent_for.map_or(0, |s| s + 1);
-                match svc.until_phase(next, phase) {
-                    Some(wait) => {
-                        svc.sleep_until(runtime::clock::now_ns() + wait.as_nanos() as u64)
+                match (svc.newest_cycle(), next) {
+                    // the run's first cycle has no deadline (fake-hardware's START):
+                    // its commands are awaited, as in lockstep
+                    (Some(0), 0) => {
+                        for (a, p) in axes.iter_mut().zip(&ports) {
+                            a.take_in(p, sent_for, &fail)?;
+                        }
+                        if !axes.iter().all(|a| a.pending.is_some_and(|c| c.stamp == 0)) {
+                            svc.pause(FIRST_CYCLE_POLL);
+                            continue;
+                        }
+                        0
                     }
-                    // before the first tick: look again soon
-                    None => {
-                        svc.pause(Duration::from_micros(200));
+                    // before the first tick, and after cycle 0 until cycle 1's tick
+                    // (the schedule starts with it)
+                    (None, _) | (Some(0), 1) => {
+                        svc.pause(FIRST_CYCLE_POLL);
                         continue;
                     }
+                    _ => {
+                        if let Some(wait) = svc.until_phase(next, phase) {
+                            svc.sleep_until(runtime::clock::now_ns() + wait.as_nanos() as u64);
+                        }
+                        // the newest cycle whose slot has come (a driver woken late
+                        // skips the slots it slept through: their drives held, a miss
+                        // each)
+                        let Some(k) = svc.cycle_at_phase(phase).filter(|&k| k >= next) else {
+                            continue;
+                        };
+                        for (a, p) in axes.iter_mut().zip(&ports) {
+                            a.take_in(p, sent_for, &fail)?;
+                        }
+                        k
+                    }
                 }
-                // the newest cycle whose slot has come (a driver woken late skips
-                // the slots it slept through: their drives held, a miss each)
-                let Some(k) = svc.cycle_at_phase(phase).filter(|&k| k >= next) else {
-                    continue;
-                };
-                for (a, p) in axes.iter_mut().zip(&ports) {
-                    a.take_in(p, sent_for, &fail)?;
-                }
-                k
             }
         };
         out.clear();
