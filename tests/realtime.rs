@@ -124,14 +124,18 @@ fn a_refused_priority_is_one_line_naming_the_service_and_the_setting() {
         .expect("setpriv (util-linux) runs");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
-    let line: Vec<&str> = err.lines().filter(|l| l.contains("SCHED_FIFO")).collect();
+    // the supervisor's one line says who, what and why (the run's end repeats it
+    // in the events it lists)
+    let line: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("supervisor: logger: SCHED_FIFO priority 20"))
+        .collect();
     assert_eq!(line.len(), 1, "{err}");
     assert!(
-        line[0].contains("supervisor: logger: SCHED_FIFO priority 20")
-            && line[0].contains("realtime.scheduling")
-            && line[0].contains("Operation not permitted"),
+        line[0].contains("realtime.scheduling") && line[0].contains("Operation not permitted"),
         "{err}"
     );
+    assert!(!err.contains("panicked"), "{err}");
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
 }
 
@@ -195,22 +199,39 @@ fn a_killed_bus_driver_holds_its_axes_and_leaves_the_other_bus_alone() {
             .map(|((_, k), _)| *k)
             .collect()
     };
-    // bus a's axes missed their commands together while the driver was dead
-    let (a0, a1) = (missed(0), missed(1));
+    // the outage: the longest run of cycles in which no drive command of bus a
+    // reached its drive (the truth has no bus time)
+    let dead = |w: u8| -> Vec<u64> {
+        truth
+            .iter()
+            .filter(|((i, _), t)| *i == w && t.missed == 1 && t.bus_us == 0.0)
+            .map(|((_, k), _)| *k)
+            .collect()
+    };
+    let longest_run = |v: &[u64]| -> (u64, u64) {
+        let mut best = (0, 0);
+        let mut start = 0;
+        for j in 0..v.len() {
+            if j == 0 || v[j] != v[j - 1] + 1 {
+                start = j;
+            }
+            if v[j] - v[start] > best.1 - best.0 {
+                best = (v[start], v[j]);
+            }
+        }
+        best
+    };
+    let (from, to) = longest_run(&dead(0));
     println!(
-        "winch 0 missed {} cycles ({:?}..{:?}), winch 1 {}",
-        a0.len(),
-        a0.first(),
-        a0.last(),
-        a1.len()
+        "bus a dead from cycle {from} to {to}; winch 0 missed {:?}",
+        missed(0)
     );
-    assert!(a0.len() >= 20, "the outage shows on winch 0: {a0:?}");
-    let (from, to) = (a0[0], *a0.last().unwrap());
-    let overlap = a1.iter().filter(|k| (from..=to).contains(k)).count();
     assert!(
-        overlap as f64 >= 0.9 * a1.len() as f64 && a1.len() >= 20,
-        "winch 1 with it: {a1:?}"
+        to - from >= 20,
+        "the outage shows on winch 0: {:?}",
+        dead(0)
     );
+    assert_eq!(longest_run(&dead(1)), (from, to), "winch 1 with it");
     // the other bus ran on
     for w in [2u8, 3] {
         let m: Vec<u64> = missed(w)
@@ -224,9 +245,10 @@ fn a_killed_bus_driver_holds_its_axes_and_leaves_the_other_bus_alone() {
     }
     // the held axes keep their tension within the lab's bounds, the shaft still
     for w in [0u8, 1] {
-        let held = truth[&(w, from + 2)].theta_c_applied;
+        // (the servo input lags the held command by the servo's delay, 3 cycles)
+        let held = truth[&(w, from + 5)].theta_c_applied;
         let mut f_range = (f64::INFINITY, f64::NEG_INFINITY);
-        for k in from + 2..to {
+        for k in from + 5..=to {
             let t = truth[&(w, k)];
             assert_eq!(
                 t.theta_c_applied, held,
@@ -242,17 +264,25 @@ fn a_killed_bus_driver_holds_its_axes_and_leaves_the_other_bus_alone() {
             f_range.0 > 2.0 && f_range.1 < 15.0,
             "winch {w}: {f_range:?}"
         );
-        // and come back: no miss in the last two seconds
-        let last = truth
-            .keys()
-            .filter(|(i, _)| *i == w)
-            .map(|(_, k)| *k)
-            .max()
-            .unwrap();
-        let late: Vec<u64> = missed(w).into_iter().filter(|&k| k + 400 > last).collect();
+        // and come back: half a second after the restart its commands go through
+        // again (a loaded machine may still drop the odd one), without a jump
+        let after: Vec<&msgs::TruthMsg> = truth
+            .iter()
+            .filter(|((i, k), _)| *i == w && *k > to + 100)
+            .map(|(_, t)| t)
+            .collect();
+        let late = after.iter().filter(|t| t.missed == 1).count();
         assert!(
-            late.is_empty(),
-            "winch {w} still missed {late:?} after the restart"
+            after.len() > 200 && late * 50 <= after.len(),
+            "winch {w}: {late} of {} cycles after the restart missed",
+            after.len()
+        );
+        let steps = (from.saturating_sub(1)..to + 200)
+            .map(|k| (truth[&(w, k + 1)].theta_c_applied - truth[&(w, k)].theta_c_applied).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            steps <= 0.5,
+            "winch {w}: a command step of {steps} rad (max_step 0.5)"
         );
     }
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());

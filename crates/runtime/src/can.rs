@@ -10,7 +10,6 @@
 
 use crate::ports::{Pub, Sub};
 use canopen::{Bus, BusError, BusSpec, CanFrame, SocketCanBus};
-use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use msgs::CanFrameMsg;
 use std::rc::Rc;
@@ -121,22 +120,22 @@ impl IoxBus {
     }
 }
 
-/// What wakes a WaitSet when frames arrive on a memory bus port: the port's
+/// What wakes a wait when frames arrive on a memory bus port: the port's
 /// listener, held apart from the port so that a service can attach it to its
 /// WaitSet and still use the port mutably.
 pub struct BusWaker(Rc<Sub<CanFrameMsg>>);
 
 impl BusWaker {
-    /// The listener, to attach to a WaitSet.
-    pub fn listener(&self) -> Result<&Listener<ipc::Service>, String> {
+    /// The bell, to arm a wait with.
+    pub fn listener(&self) -> Result<&crate::bell::Bell, String> {
         self.0.listener()
     }
 }
 
-/// A bus port a service can wait on: the memory bus wakes a WaitSet through its
+/// A bus port a service can wait on: the memory bus wakes a wait through its
 /// [`BusWaker`]; SocketCAN has none (poll it).
 pub trait CanPort: Bus {
-    /// The waker to attach to a WaitSet, if the bus has one.
+    /// The waker to arm a wait with, if the bus has one.
     fn waker(&self) -> Option<BusWaker>;
     /// The next frame and when it was sent, where the bus knows (CLOCK_MONOTONIC
     /// ns): a SYNC producer counts only frames sent after its last SYNC.

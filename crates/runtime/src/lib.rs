@@ -4,6 +4,7 @@
 //! SIGINT/SIGTERM, and tracing. A service is a thin `main` over these.
 
 pub mod affinity;
+pub mod bell;
 pub mod can;
 pub mod clock;
 pub mod deployment;
@@ -283,6 +284,7 @@ impl Service {
     pub fn wait(&mut self, inputs: &Armed, timeout: std::time::Duration) -> Result<(), Fatal> {
         let r = inputs
             .wait(timeout)
+            .map(|_| ())
             .map_err(|e| Fatal(format!("{}: {e}", self.kind.binary())));
         self.alive();
         r
@@ -494,6 +496,7 @@ pub fn main_of(body: impl FnOnce() -> Result<(), Fatal>) -> std::process::ExitCo
 /// deployment leaves nothing in /dev/shm.
 pub fn remove_domain_leftovers() -> Result<(), String> {
     let cfg = iceoryx_config()?;
+    bell::remove_table()?;
     // SAFETY: called by the supervisor after every process of this deployment's own
     // namespace (its unique prefix) has exited and its own node is dropped
     unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }

@@ -1,15 +1,15 @@
-//! Typed ports: a publisher with the notifier that wakes its subscribers, and a
-//! subscriber with the listener it wakes on. Every topic is a publish-subscribe
-//! service and an event service of the same name, opened with the same settings by
-//! everyone (so that any process may come first).
+//! Typed ports: a publisher that rings its topic's bell after a send, and a
+//! subscriber that can wait on it. Every topic is an iceoryx2 publish-subscribe
+//! service, opened with the same settings by everyone (so that any process may come
+//! first), and a bell ([`crate::bell`]): the samples travel by shared memory, the
+//! wake-ups by a futex.
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
+use crate::bell::{self, Bell};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use std::cell::OnceCell;
+use std::cell::RefCell;
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
@@ -24,11 +24,6 @@ pub const BUFFER: usize = 512;
 pub const MAX_PORTS: usize = 16;
 /// Most nodes per service.
 pub const MAX_NODES: usize = 64;
-/// The largest event id of a topic's event: only the default id 0 is sent. A
-/// listener's wake-up scans every id (iceoryx2's default is 255), so fewer is
-/// cheaper.
-const EVENT_ID_MAX: usize = 0;
-
 /// Ports of the deployment-wide topics every process touches: the master's clock
 /// (every process reads it for its lateness) and the heartbeats (every process
 /// sends them), enough for 8 winches' processes, hot-swaps and restarts.
@@ -62,20 +57,6 @@ fn retry<T, E: Debug>(what: &str, mut f: impl FnMut() -> Result<T, E>) -> Result
     }
 }
 
-fn event_service(node: &Node<ipc::Service>, topic: &str) -> Result<EventFactory, String> {
-    let name = service_name(topic)?;
-    retry(&format!("cannot open event service `{topic}`"), || {
-        let (publishers, subscribers, _) = limits(topic);
-        node.service_builder(&name)
-            .event()
-            .event_id_max_value(EVENT_ID_MAX)
-            .max_notifiers(publishers)
-            .max_listeners(subscribers)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-    })
-}
-
 fn pubsub_service<T: Payload>(
     node: &Node<ipc::Service>,
     topic: &str,
@@ -98,32 +79,26 @@ fn pubsub_service<T: Payload>(
     })
 }
 
-/// A publisher on a topic and the notifier that wakes its subscribers.
+/// A publisher on a topic and the topic's bell.
 pub struct Pub<T: Payload> {
     publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    bell: Bell,
     topic: String,
 }
 
 impl<T: Payload> Pub<T> {
-    /// Opens (or creates) the topic and its event.
+    /// Opens (or creates) the topic and its bell.
     pub fn new(node: &Node<ipc::Service>, topic: &str) -> Result<Self, String> {
         let ps = pubsub_service::<T>(node, topic)?;
-        let ev = event_service(node, topic)?;
         let publisher = ps
             .publisher_builder()
             .create()
             .map_err(|e| format!("cannot publish on `{topic}`: {e:?}"))?;
-        let notifier = ev
-            .notifier_builder()
-            .create()
-            .map_err(|e| format!("cannot notify on `{topic}`: {e:?}"))?;
         // connect to the subscribers there are now, not in the first cycle's send
         let _ = publisher.update_connections();
-        let _ = notifier.update_connections();
         Ok(Pub {
             publisher,
-            notifier,
+            bell: Bell::open(topic)?,
             topic: topic.to_string(),
         })
     }
@@ -149,12 +124,10 @@ impl<T: Payload> Pub<T> {
         Ok(())
     }
 
-    /// Wakes the subscribers that wait on this topic (a system call per listener;
-    /// none without listeners).
+    /// Wakes the processes that wait on this topic (one system call if any does,
+    /// none otherwise).
     pub fn notify(&self) -> Result<(), String> {
-        self.notifier
-            .notify()
-            .map_err(|e| format!("cannot notify on `{}`: {e:?}", self.topic))?;
+        self.bell.ring();
         Ok(())
     }
 
@@ -164,23 +137,16 @@ impl<T: Payload> Pub<T> {
     }
 }
 
-/// A subscriber on a topic, and the listener it wakes on once it is waited on.
-///
-/// The listener is made only when [`Sub::listener`] is first called (to arm an
-/// [`Inputs`] wait): a subscriber that is only polled has none, so its publisher
-/// does not signal it and its receive costs no system call.
+/// A subscriber on a topic, and the topic's bell it waits on.
 pub struct Sub<T: Payload> {
     subscriber: Subscriber<ipc::Service, T, ()>,
-    events: EventFactory,
-    listener: OnceCell<Listener<ipc::Service>>,
+    bell: Bell,
     topic: String,
     buffer: usize,
 }
 
-type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
-
 impl<T: Payload> Sub<T> {
-    /// Opens (or creates) the topic and its event.
+    /// Opens (or creates) the topic and its bell.
     pub fn new(node: &Node<ipc::Service>, topic: &str) -> Result<Self, String> {
         Self::with_buffer(node, topic, limits(topic).2)
     }
@@ -199,7 +165,6 @@ impl<T: Payload> Sub<T> {
             ));
         }
         let ps = pubsub_service::<T>(node, topic)?;
-        let events = event_service(node, topic)?;
         let subscriber = ps
             .subscriber_builder()
             .buffer_size(buffer)
@@ -209,8 +174,7 @@ impl<T: Payload> Sub<T> {
         let _ = subscriber.update_connections();
         Ok(Sub {
             subscriber,
-            events,
-            listener: OnceCell::new(),
+            bell: Bell::open(topic)?,
             topic: topic.to_string(),
             buffer,
         })
@@ -221,22 +185,12 @@ impl<T: Payload> Sub<T> {
         self.buffer
     }
 
-    /// The listener that wakes on this topic's samples, to arm an [`Inputs`] wait
-    /// (made on the first call).
-    pub fn listener(&self) -> Result<&Listener<ipc::Service>, String> {
-        if let Some(l) = self.listener.get() {
-            return Ok(l);
-        }
-        let l = self
-            .events
-            .listener_builder()
-            .create()
-            .map_err(|e| format!("cannot listen on `{}`: {e:?}", self.topic))?;
-        Ok(self.listener.get_or_init(|| l))
+    /// The bell this topic's samples ring, to arm an [`Inputs`] wait with.
+    pub fn listener(&self) -> Result<&Bell, String> {
+        Ok(&self.bell)
     }
 
-    /// Takes the next sample, if any (shared memory only: the wait that woke on it
-    /// has consumed its wake-up).
+    /// Takes the next sample, if any (shared memory only).
     pub fn receive(&self) -> Result<Option<T>, String> {
         match self.subscriber.receive() {
             Ok(Some(s)) => Ok(Some(*s.payload())),
@@ -251,71 +205,55 @@ impl<T: Payload> Sub<T> {
     }
 }
 
-/// What a service waits on: a wait set, armed with listeners by [`Inputs::arm`].
+/// What a service waits on, armed with bells by [`Inputs::arm`].
 pub struct Inputs {
-    waitset: WaitSet<ipc::Service>,
+    _private: (),
 }
 
-/// An [`Inputs`] armed with listeners: [`Armed::wait`] blocks until one fires and
-/// consumes the wake-ups of those that fired, so a wake-up left unread never makes
-/// the next wait return at once (a spin), and a sample that arrives after the wait
-/// still wakes the next one. Receive from the subscribers after the wait.
+/// An [`Inputs`] armed with bells: [`Armed::wait`] sleeps until one rings and takes
+/// in the rings it saw, so a ring already seen never makes the next wait return at
+/// once (a spin), and a sample sent after the wait rings the next one awake.
+/// Receive from the subscribers after the wait.
 pub struct Armed<'a> {
-    waitset: &'a WaitSet<ipc::Service>,
-    attached: Vec<(
-        WaitSetGuard<'a, 'a, ipc::Service>,
-        &'a Listener<ipc::Service>,
-    )>,
+    bells: Vec<&'a Bell>,
+    seen: RefCell<Vec<u32>>,
 }
 
 impl Inputs {
-    /// An empty wait set.
+    /// Nothing to wait on yet.
     pub fn new() -> Result<Self, String> {
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| format!("cannot create a wait set: {e:?}"))?;
-        Ok(Inputs { waitset })
+        Ok(Inputs { _private: () })
     }
 
-    /// Arms the wait with `listeners` (each a [`Sub::listener`] or a bus waker's).
+    /// Arms the wait with `bells` (each a [`Sub::listener`] or a bus waker's).
     pub fn arm<'a>(
         &'a self,
-        listeners: impl IntoIterator<Item = Result<&'a Listener<ipc::Service>, String>>,
+        bells: impl IntoIterator<Item = Result<&'a Bell, String>>,
     ) -> Result<Armed<'a>, String> {
-        let mut attached = Vec::new();
-        for l in listeners {
-            let l = l?;
-            let guard = self
-                .waitset
-                .attach_notification(l)
-                .map_err(|e| format!("cannot wait on a listener: {e:?}"))?;
-            attached.push((guard, l));
+        let bells = bells.into_iter().collect::<Result<Vec<_>, _>>()?;
+        if bells.len() > bell::MAX_BELLS {
+            return Err(format!(
+                "a wait on {} topics; at most {}",
+                bells.len(),
+                bell::MAX_BELLS
+            ));
         }
+        // as if each had rung once: the first wait returns at once, so a sample
+        // that came before the wait was armed is looked for
+        let seen = bells.iter().map(|b| b.seq().wrapping_sub(1)).collect();
         Ok(Armed {
-            waitset: &self.waitset,
-            attached,
+            bells,
+            seen: RefCell::new(seen),
         })
     }
 }
 
 impl Armed<'_> {
-    /// Blocks until any listener fires or `timeout` passes, and consumes the
-    /// wake-ups of the listeners that fired.
-    pub fn wait(&self, timeout: Duration) -> Result<(), String> {
-        self.waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    for (guard, listener) in &self.attached {
-                        if id.has_event_from(guard) {
-                            let _ = listener.try_wait(|_| {});
-                        }
-                    }
-                    CallbackProgression::Continue
-                },
-                timeout,
-            )
-            .map(|_| ())
-            .map_err(|e| format!("wait failed: {e:?}"))
+    /// Sleeps until a bell rings or `timeout` passes (at once if one rang since the
+    /// last wait, and at the first wait); with no bell, sleeps `timeout`. Says
+    /// whether a bell rang.
+    pub fn wait(&self, timeout: Duration) -> Result<bool, String> {
+        bell::wait(&self.bells, &mut self.seen.borrow_mut(), timeout)
+            .map_err(|e| format!("wait failed: {e}"))
     }
 }

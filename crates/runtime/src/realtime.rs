@@ -144,6 +144,22 @@ pub fn fifo(cmd: &mut Command, priority: i32) {
     }
 }
 
+/// `cmd`'s process runs SCHED_BATCH from before it executes: a process it wakes does
+/// not preempt it, so a lockstep cycle's chain on one CPU runs each process until
+/// it waits (a switch per wake-up, not two). Needs no privilege; a refusal is
+/// ignored (the normal class is as correct, only slower).
+pub fn batch(cmd: &mut Command) {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: between fork and exec the closure makes one system call
+    // (async-signal-safe) on a parameter built before the fork.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::sched_setscheduler(0, libc::SCHED_BATCH, &param);
+            Ok(())
+        });
+    }
+}
+
 /// Why a SCHED_FIFO spawn was refused, in one line naming `what` and the setting.
 pub fn refusal(what: &str, priority: i32, e: &std::io::Error) -> String {
     let why = match e.raw_os_error() {

@@ -59,9 +59,10 @@ fn run() -> Result<(), Fatal> {
     let cmds = svc.subscriber::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
     let replay = svc.args.replay;
     let out = svc.publisher::<EstimateMsg>(&topic::winch(i, topic::ESTIMATE))?;
-    // two waits: for anything, and (lockstep) for the sensor sample when the cycle's
-    // target force is in already, so that targets sent ahead do not wake it
+    // waits for anything, and for the input that completes a cycle (the sample,
+    // or the force), so that one wake-up a cycle is the rule
     let (any_inputs, sample_inputs) = (Inputs::new().map_err(err)?, Inputs::new().map_err(err)?);
+    let force_inputs = Inputs::new().map_err(err)?;
     let any = any_inputs
         .arm([
             sensors.listener(),
@@ -72,6 +73,13 @@ fn run() -> Result<(), Fatal> {
         .map_err(err)?;
     let sample = sample_inputs
         .arm([sensors.listener(), plans.listener(), swap_rx.listener()])
+        .map_err(err)?;
+    // lockstep with a floating model: a cycle's target force comes after its sample
+    // (the outer loop computes it from the motion sensor-acq sends last), so the
+    // force is what completes the cycle
+    let lockstep_platform = mode == Mode::Lockstep && !replay && svc.deployment.has_platform();
+    let force = force_inputs
+        .arm([forces.listener(), plans.listener(), swap_rx.listener()])
         .map_err(err)?;
     let mut s_box = Inbox::new(runtime::inbox::BACKLOG);
     let mut f_box = Inbox::new(runtime::inbox::BACKLOG);
@@ -96,7 +104,11 @@ fn run() -> Result<(), Fatal> {
                 Mode::Realtime => f_box.first_from(0).is_some(),
                 Mode::Lockstep => f_box.get(next).is_some() && s_box.get(next).is_none(),
             };
-        let inputs = if lacks_only_the_sample { &sample } else { &any };
+        let inputs = match (lockstep_platform, lacks_only_the_sample) {
+            (true, _) => &force,
+            (false, true) => &sample,
+            (false, false) => &any,
+        };
         svc.wait(inputs, Duration::from_millis(100))?;
         while let Some(s) = sensors.receive().map_err(err)? {
             s_box.push(s);

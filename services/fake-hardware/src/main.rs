@@ -232,12 +232,9 @@ fn run() -> Result<(), Fatal> {
             // target in place of the controller's late one is a miss too
             let missed = commands[i].is_none_or(|c| c.late);
             missed_any |= missed;
-            let last = if drives.is_can(i) {
-                // the drive keeps the target it has (the last command, due now)
-                world.servo_input(i)
-            } else {
-                world.applied(i)
-            };
+            // the drive keeps the target it has: the last command, due now (not the
+            // one before it, which the servo input still shows)
+            let last = world.servo_input(i);
             world.command(i, commands[i].map_or(last, |c| c.theta));
             truth[i]
                 .send_quiet(&TruthMsg {

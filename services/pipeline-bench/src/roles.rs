@@ -1,26 +1,28 @@
-//! The four role processes of the pipeline, over either transport:
+//! The four role processes of the pipeline, over any transport (iceoryx2 woken by
+//! the stack's bells, or by an event service waited on with a WaitSet, a blocking
+//! listener or poll on the listener, see `iox`; Unix domain sockets):
 //!
 //! sensor-acq → estimator → controller → servo-driver, and an ack from servo-driver
 //! back to sensor-acq that releases the next sample (ping-pong: one sample in flight).
 //!
 //! Each role talks to the parent on stdin/stdout: it prints `ready` once its ports
 //! are connected, sensor-acq starts on `go`, servo-driver prints `result ...` and
-//! sensor-acq `done ...` after the last cycle, and every role then keeps its ports
+//! sensor-acq `done ...` after the last cycle, every role `stalls N` (the lost
+//! wake-ups, see `iox::Wait`), and every role then keeps its ports
 //! open until the parent closes its stdin (so that no role's exit can drop a sample
 //! still on its way downstream).
 
 use crate::wire::{read_frame, write_frame, AckMsg, CommandMsg, EstimateStage, Frame, SampleMsg};
-use crate::{mono_ns, sleep_until, Role, RoleArgs, Transport};
+use crate::{iox, mono_ns, sleep_until, Role, RoleArgs, Transport};
 use msgs::{EstimateMsg, Sensor, ServoCmd};
 use runtime::ports::Payload;
-use runtime::{Inputs, Pub, Sub};
 use std::io::{BufRead, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// A role gives up when its input has been silent this long.
-const IDLE: Duration = Duration::from_secs(10);
+pub(crate) const IDLE: Duration = Duration::from_secs(10);
 /// Connecting and accepting at start-up give up after this long.
 const SETUP: Duration = Duration::from_secs(10);
 
@@ -49,7 +51,10 @@ mod sock {
 pub fn run(a: &RoleArgs) -> Result<(), String> {
     die_with_parent();
     let total = a.warmup + a.cycles;
+    crate::sched::apply(a.cpu, a.fifo).map_err(|e| format!("{}: {e}", a.role.name()))?;
     match a.role {
+        Role::FanSource => crate::fan::source(a, total),
+        Role::FanSink => crate::fan::sink(a, total),
         Role::SensorAcq => sensor_acq(a, total),
         Role::Estimator => middle(a, total, Stage::Estimator, &mut EstimatorWork(estimator()?)),
         Role::Controller => middle(
@@ -115,7 +120,7 @@ impl Work<EstimateStage, CommandMsg> for ControllerWork {
                 estimate_generation: m.estimate.generation,
                 theta_c,
                 held: held as u8,
-                _pad: [0; 7],
+                ..ServoCmd::default()
             },
         }
     }
@@ -142,14 +147,14 @@ impl Work<CommandMsg, AckMsg> for DriverWork {
         }
     }
 
-    /// Tells the parent `result N P50 P99 MAX FINITE` (latencies in ns; FINITE: how
-    /// many commands had a finite θ_c).
+    /// Tells the parent `result FINITE N P50 P99 MAX` (FINITE: how many commands had
+    /// a finite θ_c; latencies in ns).
     fn done(&mut self) {
         self.lat.sort_unstable();
         let s = crate::Stats::of_sorted(&self.lat);
         say(&format!(
             "result {} {} {} {} {}\n",
-            s.n, s.p50, s.p99, s.max, self.commands
+            self.commands, s.n, s.p50, s.p99, s.max
         ));
     }
 }
@@ -167,14 +172,14 @@ fn die_with_parent() {
 }
 
 /// One line to the parent.
-fn say(line: &str) {
+pub(crate) fn say(line: &str) {
     let mut out = std::io::stdout().lock();
     let _ = out.write_all(line.as_bytes());
     let _ = out.flush();
 }
 
 /// Blocks until the parent says `go`.
-fn await_go() -> Result<(), String> {
+pub(crate) fn await_go() -> Result<(), String> {
     let mut line = String::new();
     std::io::stdin()
         .lock()
@@ -188,7 +193,7 @@ fn await_go() -> Result<(), String> {
 }
 
 /// Blocks until the parent closes stdin (the end of the run).
-fn await_eof() {
+pub(crate) fn await_eof() {
     let mut sink = Vec::new();
     let _ = std::io::Read::read_to_end(&mut std::io::stdin().lock(), &mut sink);
 }
@@ -228,7 +233,7 @@ fn recorded_samples() -> Result<Vec<SampleMsg>, String> {
                 theta_s: s.theta_s,
                 f: s.f,
                 valid: s.valid as u8,
-                _pad: [0; 7],
+                ..Sensor::default()
             },
         })
         .collect())
@@ -278,33 +283,35 @@ where
     O: Payload + Frame,
 {
     match a.transport {
-        Transport::Iceoryx2 => {
+        Transport::Stack | Transport::IoxWaitSet | Transport::IoxListener | Transport::IoxPoll => {
             let node = runtime::create_node(stage.node())?;
             let (tin, tout) = stage.topics();
-            let input = Sub::<I>::new(&node, tin)?;
-            let output = Pub::<O>::new(&node, tout)?;
-            let inputs = Inputs::new()?;
-            let inputs = inputs.arm([input.listener()])?;
-            say("ready\n");
-            let mut seen = 0u64;
-            let mut last = Instant::now();
-            while seen < total {
-                inputs.wait(IDLE)?;
-                let mut got = false;
-                while let Some(m) = input.receive()? {
-                    output.send(&work.step(&m))?;
-                    seen += 1;
-                    got = true;
+            let input = iox::Input::<I>::new(&node, tin, a.transport)?;
+            let output = iox::Output::<O>::new(&node, tout, a.transport)?;
+            iox::with_wait(a.transport, input.source()?, |wait| {
+                say("ready\n");
+                let (mut seen, mut stalls) = (0u64, 0u64);
+                let mut last = Instant::now();
+                while seen < total {
+                    let timed_out = wait.wait(iox::SLICE)?;
+                    let mut got = false;
+                    while let Some(m) = input.receive()? {
+                        output.send(&work.step(&m))?;
+                        seen += 1;
+                        got = true;
+                    }
+                    stalls += (timed_out && got) as u64;
+                    if got {
+                        last = Instant::now();
+                    } else if last.elapsed() > IDLE {
+                        return Err(format!("no input on `{tin}` for {IDLE:?} (cycle {seen})"));
+                    }
                 }
-                if got {
-                    last = Instant::now();
-                } else if last.elapsed() > IDLE {
-                    return Err(format!("no input on `{tin}` for {IDLE:?} (cycle {seen})"));
-                }
-            }
-            work.done();
-            await_eof();
-            drop(inputs);
+                work.done();
+                say(&format!("stalls {stalls}\n"));
+                await_eof();
+                Ok(())
+            })?;
             drop((input, output, node));
             Ok(())
         }
@@ -321,6 +328,7 @@ where
                     .map_err(|e| format!("cannot write `{sout}` (cycle {seen}): {e}"))?;
             }
             work.done();
+            say("stalls 0\n");
             await_eof();
             Ok(())
         }
@@ -332,7 +340,7 @@ where
 fn sensor_acq(a: &RoleArgs, total: u64) -> Result<(), String> {
     let samples = recorded_samples()?;
     let period_ns = (a.paced_hz > 0.0).then(|| (1e9 / a.paced_hz).round() as u64);
-    let mut missed = 0u64;
+    let missed = std::cell::Cell::new(0u64);
     let mut next_ns = 0u64;
     // the sample of cycle k, and (paced) the wait for its period boundary
     let mut prepare = |k: u64| {
@@ -346,7 +354,7 @@ fn sensor_acq(a: &RoleArgs, total: u64) -> Result<(), String> {
             } else {
                 next_ns += p;
                 if next_ns <= now {
-                    missed += 1;
+                    missed.set(missed.get() + 1);
                     next_ns = (now / p + 1) * p;
                 }
             }
@@ -356,33 +364,35 @@ fn sensor_acq(a: &RoleArgs, total: u64) -> Result<(), String> {
         m
     };
     match a.transport {
-        Transport::Iceoryx2 => {
+        Transport::Stack | Transport::IoxWaitSet | Transport::IoxListener | Transport::IoxPoll => {
             let node = runtime::create_node("pbench-sensor-acq")?;
-            let out = Pub::<SampleMsg>::new(&node, topic::SAMPLE)?;
-            let acks = Sub::<AckMsg>::new(&node, topic::ACK)?;
-            let inputs = Inputs::new()?;
-            let inputs = inputs.arm([acks.listener()])?;
-            say("ready\n");
-            await_go()?;
-            for k in 0..total {
-                let m = prepare(k);
-                out.send(&m)?;
-                let since = Instant::now();
-                'ack: loop {
-                    inputs.wait(IDLE)?;
-                    while let Some(ack) = acks.receive()? {
-                        if ack.seq == k {
-                            break 'ack;
+            let out = iox::Output::<SampleMsg>::new(&node, topic::SAMPLE, a.transport)?;
+            let acks = iox::Input::<AckMsg>::new(&node, topic::ACK, a.transport)?;
+            iox::with_wait(a.transport, acks.source()?, |wait| {
+                say("ready\n");
+                await_go()?;
+                let mut stalls = 0u64;
+                for k in 0..total {
+                    let m = prepare(k);
+                    out.send(&m)?;
+                    let since = Instant::now();
+                    'ack: loop {
+                        let timed_out = wait.wait(iox::SLICE)?;
+                        while let Some(ack) = acks.receive()? {
+                            if ack.seq == k {
+                                stalls += timed_out as u64;
+                                break 'ack;
+                            }
+                        }
+                        if since.elapsed() > IDLE {
+                            return Err(format!("no ack of cycle {k} for {IDLE:?}"));
                         }
                     }
-                    if since.elapsed() > IDLE {
-                        return Err(format!("no ack of cycle {k} for {IDLE:?}"));
-                    }
                 }
-            }
-            say(&format!("done {missed}\n"));
-            await_eof();
-            drop(inputs);
+                say(&format!("done {}\nstalls {stalls}\n", missed.get()));
+                await_eof();
+                Ok(())
+            })?;
             drop((out, acks, node));
             Ok(())
         }
@@ -402,20 +412,20 @@ fn sensor_acq(a: &RoleArgs, total: u64) -> Result<(), String> {
                     return Err(format!("ack of cycle {} where {k} was due", ack.seq));
                 }
             }
-            say(&format!("done {missed}\n"));
+            say(&format!("done {}\nstalls 0\n", missed.get()));
             await_eof();
             Ok(())
         }
     }
 }
 
-fn bind(dir: &Path, name: &str) -> Result<UnixListener, String> {
+pub(crate) fn bind(dir: &Path, name: &str) -> Result<UnixListener, String> {
     let p = dir.join(name);
     let _ = std::fs::remove_file(&p);
     UnixListener::bind(&p).map_err(|e| format!("cannot listen on {}: {e}", p.display()))
 }
 
-fn connect(dir: &Path, name: &str) -> Result<UnixStream, String> {
+pub(crate) fn connect(dir: &Path, name: &str) -> Result<UnixStream, String> {
     let p: PathBuf = dir.join(name);
     let until = Instant::now() + SETUP;
     loop {
@@ -433,7 +443,7 @@ fn connect(dir: &Path, name: &str) -> Result<UnixStream, String> {
     }
 }
 
-fn accept(listener: &UnixListener, name: &str) -> Result<UnixStream, String> {
+pub(crate) fn accept(listener: &UnixListener, name: &str) -> Result<UnixStream, String> {
     listener
         .set_nonblocking(true)
         .map_err(|e| format!("{name}: {e}"))?;

@@ -58,6 +58,8 @@ fn run() -> Result<(), Fatal> {
         .arm([ticks.listener()])
         .map_err(|e| Fatal(format!("{name}: {e}")))?;
     let mut last_motion: Option<u64> = None;
+    let realtime = svc.deployment.deployment.mode == runtime::Mode::Realtime;
+    let mut handled: Option<u64> = None;
     let mut last: Vec<Option<u64>> = vec![None; n];
     svc.beat(msgs::NO_STAMP, 0);
     let mut done = vec![false; n];
@@ -72,13 +74,11 @@ fn run() -> Result<(), Fatal> {
             .map_err(|e| Fatal(format!("{name}: {e}")))?
             .is_some()
         {}
-        // the motion first: the outer loop's tensions take longest
-        if let Some((rx, tx)) = &mocap {
-            while let Some(m) = rx.receive().map_err(|e| Fatal(format!("{name}: {e}")))? {
-                let m = check_motion(&m, last_motion);
-                last_motion = Some(last_motion.map_or(m.stamp, |l| l.max(m.stamp)));
-                tx.send(&m).map_err(|e| Fatal(format!("{name}: {e}")))?;
-            }
+        // realtime: the motion first (the outer loop's tensions take longest, and
+        // no estimator waits for them); lockstep: last, so that a cycle's target
+        // forces come after its samples and an estimator wakes once, on its force
+        if realtime {
+            relay_motion(&mocap, &mut last_motion)?;
         }
         for i in 0..n {
             while let Some(d) = daq[i]
@@ -94,10 +94,35 @@ fn run() -> Result<(), Fatal> {
                 out[i].send(&s).map_err(|e| Fatal(format!("{name}: {e}")))?;
                 done[i] = d.stamp >= last_cycle;
                 if i + 1 == n {
-                    svc.done(d.stamp, 0);
+                    handled = Some(d.stamp);
                 }
             }
         }
+        if !realtime {
+            relay_motion(&mocap, &mut last_motion)?;
+        }
+        if let Some(k) = handled.take() {
+            svc.done(k, 0);
+        }
+    }
+    Ok(())
+}
+
+/// Relays the motion-capture readings, checked.
+fn relay_motion(
+    mocap: &Option<(runtime::Sub<MotionMsg>, runtime::Pub<MotionMsg>)>,
+    last_motion: &mut Option<u64>,
+) -> Result<(), Fatal> {
+    let Some((rx, tx)) = mocap else {
+        return Ok(());
+    };
+    while let Some(m) = rx
+        .receive()
+        .map_err(|e| Fatal(format!("sensor-acq: {e}")))?
+    {
+        let m = check_motion(&m, *last_motion);
+        *last_motion = Some(last_motion.map_or(m.stamp, |l| l.max(m.stamp)));
+        tx.send(&m).map_err(|e| Fatal(format!("sensor-acq: {e}")))?;
     }
     Ok(())
 }

@@ -180,12 +180,18 @@ pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
                 for (a, p) in axes.iter_mut().zip(&ports) {
                     a.take_in(p, sent_for, &fail)?;
                 }
-                let k = sent_for.map_or(0, |s| s + 1);
-                // every winch's command k is in
-                if !axes.iter().all(|a| a.pending.is_some_and(|c| c.stamp == k)) {
-                    continue;
+                // every winch's command of one cycle is in (the newest: a master that
+                // gave up on a cycle after its timeout went on without it)
+                let next = sent_for.map_or(0, |s| s + 1);
+                match axes[0].pending.map(|c| c.stamp) {
+                    Some(k)
+                        if k >= next
+                            && axes.iter().all(|a| a.pending.is_some_and(|c| c.stamp == k)) =>
+                    {
+                        k
+                    }
+                    _ => continue,
                 }
-                k
             }
             Mode::Realtime => {
                 let next = sent_for.map_or(0, |s| s + 1);

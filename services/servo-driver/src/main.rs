@@ -29,20 +29,9 @@ fn run() -> Result<(), Fatal> {
         .deployment
         .driver_group(svc.args.bus.as_deref(), svc.args.winch)
         .map_err(|e| Fatal(format!("servo-driver: {e}")))?;
-    let first = group.winches[0];
-    match svc.deployment.drive_link(first) {
+    match svc.deployment.drive_link(group.winches[0]) {
         Ok(DriveLink::Direct) => direct::run(svc, group),
-        Ok(DriveLink::CanOpen {
-            bus, node, winches, ..
-        }) => {
-            if group.winches.len() > 1 {
-                return Err(Fatal(format!(
-                    "servo-driver[{}]: one process for several CANopen drives is not built yet: set servo_driver.processes = \"per-winch\"",
-                    group.bus
-                )));
-            }
-            canbus::run(svc, first, bus, node, winches)
-        }
+        Ok(DriveLink::CanOpen { .. }) => canbus::run(svc, group),
         Err(e) => Err(Fatal(format!("servo-driver[{}]: {e}", group.bus))),
     }
 }

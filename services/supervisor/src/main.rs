@@ -60,6 +60,8 @@ struct Proc {
     cpus: Option<Vec<usize>>,
     /// Its SCHED_FIFO priority (`None`: the normal class).
     priority: Option<i32>,
+    /// A lockstep run's process: SCHED_BATCH.
+    lockstep: bool,
 }
 
 /// A generation on its way out after a hot swap.
@@ -102,6 +104,11 @@ struct Events {
 impl Events {
     fn push(&mut self, label: String, what: String) {
         tracing::warn!("{label}: {what}");
+        self.record(label, what);
+    }
+
+    /// Keeps an event for the status without logging it.
+    fn record(&mut self, label: String, what: String) {
         self.list.push(SupervisorEvent {
             t_s: self.t0.elapsed().as_secs_f64(),
             label,
@@ -142,8 +149,10 @@ fn spawn(dir: &Path, p: &mut Proc) -> Result<(), Fatal> {
     if let Some(cpus) = &p.cpus {
         runtime::affinity::pin(&mut cmd, cpus);
     }
-    if let Some(prio) = p.priority {
-        runtime::realtime::fifo(&mut cmd, prio);
+    match (p.priority, p.lockstep) {
+        (Some(prio), _) => runtime::realtime::fifo(&mut cmd, prio),
+        (None, true) => runtime::realtime::batch(&mut cmd),
+        (None, false) => {}
     }
     let child = cmd
         .args(&args)
@@ -349,6 +358,7 @@ fn run() -> Result<(), Fatal> {
             takeover: false,
             cpus: dep.supervisor.cpus(kind, lockstep, picked),
             priority: dep.realtime.priority(kind, !lockstep),
+            lockstep,
         }
     };
     if let Some(l) = &log {
@@ -420,7 +430,12 @@ fn run() -> Result<(), Fatal> {
         if let Err(e) = started {
             terminate(&mut procs);
             if let Some(d) = &run_dir {
-                events.push(procs[i].label(), e.to_string());
+                // the error is the supervisor's last line: the status has it too
+                let label = procs[i].label();
+                let what =
+                    e.0.trim_start_matches(&format!("supervisor: {label}: "))
+                        .to_string();
+                events.record(label, what);
                 write_status(d, &status(&dep, &mut procs, &events, false));
             }
             drop(beats);

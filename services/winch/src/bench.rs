@@ -299,16 +299,7 @@ pub fn render(t: &Capacity) -> String {
     );
     let _ = writeln!(
         s,
-        "{:>7} {:>6} {:>7} {:>6} {:>22} {:>6} {:>9} {:>8}  {}",
-        "winches",
-        "rate",
-        "cycles",
-        "late",
-        "release p50/p99/max µs",
-        "CPU %",
-        "max|f-fc|",
-        "dropped",
-        "CPU µs per cycle"
+        "winches   rate  cycles   late release p50/p99/max µs  CPU % max|f-fc|  dropped  CPU µs per cycle"
     );
     for c in &t.cells {
         let cpu: Vec<String> = c
