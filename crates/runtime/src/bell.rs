@@ -21,6 +21,9 @@
 //!   a compare-and-swap and found again by the same hash. A process maps the table
 //!   of the prefix it had at its first bell, for its whole life: one process, one
 //!   deployment.
+//! * A bell also counts the samples sent on its topics, rung or quiet, so that a
+//!   subscriber looks into its queue (an iceoryx2 receive, a few hundred
+//!   nanoseconds with its connection bookkeeping) only when something was sent.
 //! * A process killed asleep leaves its count on the bell: its rings then make the
 //!   wake-up system call that nobody needs (harmless, and only for that topic).
 
@@ -33,7 +36,7 @@ const SLOTS: usize = 1024;
 /// Bytes of a slot: one cache line.
 const SLOT_BYTES: usize = 64;
 /// Bytes of a topic's key in its slot.
-const KEY_WORDS: usize = 6;
+const KEY_WORDS: usize = 5;
 
 /// One slot: a topic's bell.
 #[repr(C, align(64))]
@@ -44,7 +47,12 @@ struct Slot {
     seq: AtomicU32,
     /// Processes asleep on it.
     waiters: AtomicU32,
-    _pad: u32,
+    /// Samples sent on its topics so far (quiet ones too): a subscriber that found
+    /// its queue empty at this count need not look again until it moves.
+    sent: AtomicU32,
+    /// A gate's tally ([`Bell::arrive`]): the cycle (its low 32 bits) in the high
+    /// word, its arrivals in the low one.
+    tally: AtomicU64,
     /// The topic's key (its name, or for a long one a prefix and a hash).
     key: [AtomicU64; KEY_WORDS],
 }
@@ -124,15 +132,15 @@ fn hash(name: &[u8]) -> u64 {
 }
 
 /// The key of a topic: its name, zero padded; a name too long for the key keeps its
-/// first 40 bytes and its hash.
+/// first 32 bytes and its hash.
 fn key(name: &str) -> [u64; KEY_WORDS] {
     let mut bytes = [0u8; KEY_WORDS * 8];
     let b = name.as_bytes();
     if b.len() <= bytes.len() {
         bytes[..b.len()].copy_from_slice(b);
     } else {
-        bytes[..40].copy_from_slice(&b[..40]);
-        bytes[40..].copy_from_slice(&hash(b).to_le_bytes());
+        bytes[..32].copy_from_slice(&b[..32]);
+        bytes[32..].copy_from_slice(&hash(b).to_le_bytes());
     }
     let mut k = [0u64; KEY_WORDS];
     for (i, w) in k.iter_mut().enumerate() {
@@ -216,6 +224,49 @@ impl Bell {
                 )
             };
         }
+    }
+
+    /// Counts a sample sent on one of its topics (after the send: a subscriber
+    /// that reads the new count finds the sample).
+    pub fn count_sent(&self) {
+        self.slot.sent.fetch_add(1, Ordering::Release);
+    }
+
+    /// A gate: one of the `n` arrivals that make cycle `k` complete; the one that
+    /// completes it rings the bell (so that its waiter wakes once a cycle, not once
+    /// an arrival). An arrival for a cycle older than the tally's is too late and
+    /// is not counted; one for a newer cycle starts its count. Says whether it rang.
+    pub fn arrive(&self, k: u64, n: u32) -> bool {
+        let tag = u64::from(k as u32) << 32;
+        let mut cur = self.slot.tally.load(Ordering::Acquire);
+        loop {
+            let behind = (k as u32).wrapping_sub((cur >> 32) as u32) as i32;
+            let next = match behind {
+                0 => cur + 1,
+                b if b > 0 => tag | 1,
+                _ => return false,
+            };
+            match self.slot.tally.compare_exchange_weak(
+                cur,
+                next,
+                Ordering::AcqRel,
+                Ordering::Acquire,
+            ) {
+                Ok(_) => {
+                    let full = (next & 0xffff_ffff) as u32 == n;
+                    if full {
+                        self.ring();
+                    }
+                    return full;
+                }
+                Err(now) => cur = now,
+            }
+        }
+    }
+
+    /// Samples sent on its topics so far.
+    pub fn sent(&self) -> u32 {
+        self.slot.sent.load(Ordering::Acquire)
     }
 
     /// Rings so far.
@@ -399,6 +450,33 @@ mod tests {
             "{took:?}"
         );
         assert_eq!(bell.slot.waiters.load(Ordering::SeqCst), 0);
+    }
+
+    #[test]
+    fn a_gate_rings_once_a_cycle_is_complete_and_ignores_late_arrivals() {
+        prefix();
+        let gate = Bell::open("test/gate").unwrap();
+        let s0 = gate.seq();
+        assert!(!gate.arrive(7, 3));
+        assert!(!gate.arrive(7, 3));
+        assert_eq!(gate.seq(), s0, "not yet complete");
+        assert!(gate.arrive(7, 3));
+        assert_eq!(gate.seq(), s0 + 1);
+        // the next cycle starts its own count; a late arrival of cycle 7 is not one
+        assert!(!gate.arrive(8, 2));
+        assert!(!gate.arrive(7, 2));
+        assert!(gate.arrive(8, 2));
+        assert_eq!(gate.seq(), s0 + 2);
+        // cycles skipped are no matter (less than 2^31 at a time); across the
+        // 32-bit wrap still newer
+        for k in [1 << 30, 2 << 30, 3 << 30] {
+            assert!(gate.arrive(k, 1));
+        }
+        assert!(gate.arrive((1 << 32) - 1, 1));
+        assert!(!gate.arrive(1 << 32, 2));
+        assert!(!gate.arrive((1 << 32) - 1, 2));
+        assert!(gate.arrive(1 << 32, 2));
+        assert_eq!(gate.seq(), s0 + 7);
     }
 
     #[test]

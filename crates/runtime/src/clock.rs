@@ -37,6 +37,18 @@ pub fn sleep_until(ns: u64) {
     }
 }
 
+/// Realtime: the run's first cycles, which have no deadline. In them every process
+/// runs its code and connects its ports for the first time (a few hundred µs a
+/// port on this VM, and a first cycle's estimates took a millisecond): each is
+/// released once the one before is through, as in lockstep, and the realtime
+/// schedule starts after them. Every process learns the schedule from the ticks.
+pub const WARMUP_CYCLES: u64 = 3;
+
+/// Whether cycle `k` of a realtime run is one of the warm-up's.
+pub fn is_warmup(k: u64) -> bool {
+    k < WARMUP_CYCLES
+}
+
 /// Cycles of lateness a process keeps for its p99 (a few seconds at 1 kHz).
 pub const WINDOW: usize = 4096;
 

@@ -237,6 +237,14 @@ pub struct DriverGroup {
 }
 
 impl DriverGroup {
+    /// The gate its winches' controllers pass with each command
+    /// ([`crate::bell::Bell::arrive`]): its driver wakes once a cycle's commands
+    /// are all in, not once a command. Named by its first winch (groups do not
+    /// share winches).
+    pub fn gate(&self) -> String {
+        format!("gate/{}", self.winches.first().copied().unwrap_or(0))
+    }
+
     /// The process's label: `servo-driver[BUS]` per bus, `servo-driver[i]` per winch.
     pub fn label(&self, per_winch: bool) -> String {
         match (per_winch, self.winches.as_slice()) {

@@ -13,6 +13,7 @@ pub mod ports;
 pub mod realtime;
 pub mod supervision;
 
+pub use bell::Bell;
 pub use deployment::{
     BusChoice, Deployment, DeploymentError, DriveLink, DriverGroup, DriverProcesses, Mode,
 };

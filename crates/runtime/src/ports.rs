@@ -9,7 +9,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
@@ -35,6 +35,16 @@ fn limits(topic: &str) -> (usize, usize, usize) {
         crate::msgs_topic::TICK => (MAX_PORTS, MAX_SHARED_PORTS, BUFFER),
         crate::msgs_topic::HEARTBEAT => (MAX_SHARED_PORTS, MAX_PORTS, BUFFER),
         _ => (MAX_PORTS, MAX_PORTS, BUFFER),
+    }
+}
+
+/// The bell a topic rings: its own, but for the sensor samples of every winch,
+/// which share one (sensor-acq sends a cycle's samples and rings once, one system
+/// call that wakes every estimator).
+pub fn bell_of(topic: &str) -> &str {
+    match topic.strip_prefix("winch/").and_then(|t| t.split_once('/')) {
+        Some((_, crate::msgs_topic::SENSOR)) => "winch/*/sensor",
+        _ => topic,
     }
 }
 
@@ -98,7 +108,7 @@ impl<T: Payload> Pub<T> {
         let _ = publisher.update_connections();
         Ok(Pub {
             publisher,
-            bell: Bell::open(topic)?,
+            bell: Bell::open(bell_of(topic))?,
             topic: topic.to_string(),
         })
     }
@@ -121,11 +131,12 @@ impl<T: Payload> Pub<T> {
             .write_payload(*value)
             .send()
             .map_err(|e| format!("cannot send on `{}`: {e:?}", self.topic))?;
+        self.bell.count_sent();
         Ok(())
     }
 
-    /// Wakes the processes that wait on this topic (one system call if any does,
-    /// none otherwise).
+    /// Wakes the processes that wait on this topic's bell (one system call if any
+    /// does, none otherwise).
     pub fn notify(&self) -> Result<(), String> {
         self.bell.ring();
         Ok(())
@@ -143,6 +154,8 @@ pub struct Sub<T: Payload> {
     bell: Bell,
     topic: String,
     buffer: usize,
+    /// The bell's count of samples sent when the queue was last found empty.
+    empty_at: Cell<Option<u32>>,
 }
 
 impl<T: Payload> Sub<T> {
@@ -174,9 +187,10 @@ impl<T: Payload> Sub<T> {
         let _ = subscriber.update_connections();
         Ok(Sub {
             subscriber,
-            bell: Bell::open(topic)?,
+            bell: Bell::open(bell_of(topic))?,
             topic: topic.to_string(),
             buffer,
+            empty_at: Cell::new(None),
         })
     }
 
@@ -190,11 +204,19 @@ impl<T: Payload> Sub<T> {
         Ok(&self.bell)
     }
 
-    /// Takes the next sample, if any (shared memory only).
+    /// Takes the next sample, if any (shared memory only; no look into the queue
+    /// while nothing was sent since it was found empty).
     pub fn receive(&self) -> Result<Option<T>, String> {
+        let sent = self.bell.sent();
+        if self.empty_at.get() == Some(sent) {
+            return Ok(None);
+        }
         match self.subscriber.receive() {
             Ok(Some(s)) => Ok(Some(*s.payload())),
-            Ok(None) => Ok(None),
+            Ok(None) => {
+                self.empty_at.set(Some(sent));
+                Ok(None)
+            }
             Err(e) => Err(format!("cannot receive on `{}`: {e:?}", self.topic)),
         }
     }

@@ -14,8 +14,9 @@
 //!
 //! The default priorities follow the cycle's chain: the clock master highest (its
 //! wake-up is the cycle's release), then the bus slot, then each stage after the one
-//! that feeds it (a winch's command is done as soon as its estimate is in), and the
-//! logger below the whole control path; the supervisor keeps the normal class. A
+//! that feeds it (every winch's estimate before any command: the last winch's
+//! estimate is not held back by the others' commands), and the logger below the
+//! whole control path; the supervisor keeps the normal class. A
 //! refusal by the system (no privilege, no real-time budget) is one line naming the
 //! service and the setting, never a silent fallback.
 
@@ -77,8 +78,8 @@ pub fn default_priority(kind: ServiceKind) -> Option<i32> {
         ServiceKind::ServoDriver => Some(75),
         ServiceKind::SensorAcq => Some(70),
         ServiceKind::OuterLoop => Some(65),
+        ServiceKind::Estimator => Some(62),
         ServiceKind::WinchController => Some(60),
-        ServiceKind::Estimator => Some(55),
         ServiceKind::Logger => Some(20),
         ServiceKind::Supervisor => None,
     }
@@ -230,8 +231,8 @@ mod tests {
             ServiceKind::ServoDriver,
             ServiceKind::SensorAcq,
             ServiceKind::OuterLoop,
-            ServiceKind::WinchController,
             ServiceKind::Estimator,
+            ServiceKind::WinchController,
         ];
         for w in chain.windows(2) {
             assert!(s.priority(w[0], true) > s.priority(w[1], true), "{w:?}");

@@ -14,7 +14,7 @@ mod drives;
 
 use drives::{command_of, Drives};
 use msgs::{topic, Daq, DriveCmd, DriveState, LogAck, ServiceKind, Tick, TruthMsg};
-use runtime::clock::now_ns;
+use runtime::clock::{is_warmup, now_ns};
 use runtime::{Fatal, Inputs, Mode, Service};
 use std::time::Duration;
 
@@ -22,14 +22,8 @@ use std::time::Duration;
 /// well within the subscribers' buffers (`runtime::ports::BUFFER`), and more than the
 /// fastest lockstep run makes between two of the logger's polls.
 const LOG_WINDOW: u64 = 256;
-/// Realtime: how soon after cycle 0 is through cycle 1 is released [ns].
-///
-/// START: cycle 0 is the run's first cycle for every process, whose first sends and
-/// receives connect its ports to their peers (a few hundred µs each on this VM) and
-/// whose code runs for the first time; so cycle 0 is released when every process is
-/// ready and has no deadline (as in lockstep), and the realtime schedule, cycle k at
-/// epoch + k·T_d, starts when it is through. Every process learns the schedule from
-/// the ticks.
+/// Realtime: how soon after a warm-up cycle is through the next one is released
+/// [ns] (the warm-up: [`runtime::clock::WARMUP_CYCLES`]).
 const START_LEAD_NS: u64 = 200_000;
 /// How long the drives may take to be brought up before cycle 0 [ns].
 const POWER_ON_NS: u64 = 30_000_000_000;
@@ -97,8 +91,8 @@ fn run() -> Result<(), Fatal> {
         Mode::Lockstep => 0.0,
     };
     let total = world.total_cycles();
-    // realtime: cycle k is due at epoch + k·T_d; the epoch is set again once cycle 0
-    // is through (see START)
+    // realtime: cycle k is due at epoch + k·T_d; the epoch is set again once each
+    // warm-up cycle is through
     let mut epoch = now_ns();
     let due = |epoch: u64, k: u64| epoch + (k as f64 * td_ns) as u64;
     let mut logged: Option<u64> = None;
@@ -143,29 +137,38 @@ fn run() -> Result<(), Fatal> {
         };
         let t = world.time();
         drives.start_cycle(k, |i| world.winch_state(i).theta_s)?;
-        // the cycle's samples go out quietly; its tick, last, wakes those that start
-        // the cycle (sensor-acq, a trajectory's outer loop): one wake-up each
-        for i in 0..n {
+        // the cycle's samples go out quietly; its tick, after them, wakes those that
+        // start the cycle (sensor-acq, a trajectory's outer loop): one wake-up each
+        for (i, d) in daq.iter().enumerate() {
             let s = world.sample(i);
-            if !drives.is_can(i) {
-                bus_rx[i]
-                    .send_quiet(&DriveState {
+            d.send_quiet(&Daq {
+                stamp: k,
+                theta_w: s.theta_w,
+                theta_s: s.theta_s,
+                f: s.f,
+                valid: s.valid as u8,
+                _pad: [0; 7],
+            })
+            .map_err(err)?;
+        }
+        // the drives' feedback, for the servo drivers: in realtime after the tick
+        // (they read it at their bus slots); in lockstep before it, so that it is
+        // in before the cycle's commands that a driver wakes on
+        let send_feedback = || -> Result<(), Fatal> {
+            for (i, rx) in bus_rx.iter().enumerate() {
+                if !drives.is_can(i) {
+                    rx.send_quiet(&DriveState {
                         stamp: k,
                         theta_actual: world.winch_state(i).theta_s,
                         theta_target: world.servo_input(i),
                     })
                     .map_err(err)?;
+                }
             }
-            daq[i]
-                .send_quiet(&Daq {
-                    stamp: k,
-                    theta_w: s.theta_w,
-                    theta_s: s.theta_s,
-                    f: s.f,
-                    valid: s.valid as u8,
-                    _pad: [0; 7],
-                })
-                .map_err(err)?;
+            Ok(())
+        };
+        if mode == Mode::Lockstep {
+            send_feedback()?;
         }
         if let (Some(p), Some(m)) = (&mocap, world.motion()) {
             p.send_quiet(&msgs::MotionMsg {
@@ -185,10 +188,13 @@ fn run() -> Result<(), Fatal> {
             _pad: [0; 7],
         })
         .map_err(err)?;
+        if mode == Mode::Realtime {
+            send_feedback()?;
+        }
         // every winch's drive command of this cycle
         let deadline = match mode {
-            Mode::Realtime if k > 0 => due(epoch, k) + (0.999 * td_ns) as u64,
-            // cycle 0 is every process's first: it has no deadline (START)
+            Mode::Realtime if !is_warmup(k) => due(epoch, k) + (0.999 * td_ns) as u64,
+            // the warm-up's cycles have no deadline
             _ => now_ns() + lockstep_timeout_ns,
         };
         commands.iter_mut().for_each(|c| *c = None);
@@ -269,9 +275,10 @@ fn run() -> Result<(), Fatal> {
             }
         }
         world.advance();
-        if mode == Mode::Realtime && k == 0 {
-            // the schedule starts now that every process is through its first cycle
-            epoch = (now_ns() + START_LEAD_NS).saturating_sub(td_ns as u64);
+        if mode == Mode::Realtime && is_warmup(k) {
+            // the next cycle is due shortly; after the warm-up, the schedule goes on
+            // from it
+            epoch = (now_ns() + START_LEAD_NS).saturating_sub(((k + 1) as f64 * td_ns) as u64);
         }
         svc.done(k, misses);
         // realtime: the next cycle is due on the clock; a paced lockstep run goes no

@@ -80,6 +80,8 @@ fn run() -> Result<(), Fatal> {
         if realtime {
             relay_motion(&mocap, &mut last_motion)?;
         }
+        // every winch's sample quietly, then one ring of their shared bell
+        let mut sent = false;
         for i in 0..n {
             while let Some(d) = daq[i]
                 .receive()
@@ -91,12 +93,18 @@ fn run() -> Result<(), Fatal> {
                     tracing::warn!("winch {i}: invalid sample at cycle {}", d.stamp);
                 }
                 last[i] = Some(last[i].map_or(d.stamp, |l| l.max(d.stamp)));
-                out[i].send(&s).map_err(|e| Fatal(format!("{name}: {e}")))?;
+                out[i]
+                    .send_quiet(&s)
+                    .map_err(|e| Fatal(format!("{name}: {e}")))?;
+                sent = true;
                 done[i] = d.stamp >= last_cycle;
                 if i + 1 == n {
                     handled = Some(d.stamp);
                 }
             }
+        }
+        if sent {
+            out[0].notify().map_err(|e| Fatal(format!("{name}: {e}")))?;
         }
         if !realtime {
             relay_motion(&mocap, &mut last_motion)?;

@@ -30,8 +30,8 @@
 //!     one of their RPDOs of the cycle is on it (or the lockstep timeout passed).
 //!   - Realtime: at the bus slot, `realtime.bus_phase` of the cycle after its
 //!     release (a timed wake-up, as on the direct bus; a driver woken late skips the
-//!     slots it slept through), and the run's first cycle, which has no deadline
-//!     (fake-hardware's START), once its commands are in. A winch whose command is
+//!     slots it slept through), and the warm-up's cycles, which have no deadline
+//!     (`runtime::clock::WARMUP_CYCLES`), once their commands are in. A winch whose command is
 //!     not in gets the watchdog's target (after `safety.watchdog_cycles` such cycles
 //!     it holds the spring deflection and ramps it to `safety.safe_tension`; when
 //!     commands come back it blends to them over `safety.handover_s`); a command
@@ -56,7 +56,7 @@ use canopen::{
 use control::{DriveMode, SafetyConfig, Watchdog};
 use msgs::{topic, BusLoadMsg, DriveState, Sensor, ServoCmd, NO_STAMP};
 use runtime::can::{open_bus, CanPort};
-use runtime::clock::now_ns;
+use runtime::clock::{is_warmup, now_ns, WARMUP_CYCLES};
 use runtime::{
     Armed, Deployment, DriveLink, DriverGroup, DriverProcesses, Fatal, Inputs, Mode, Pub, Service,
     Sub,
@@ -674,17 +674,16 @@ impl Driver<'_> {
         let next = self.sent_for.map_or(0, |s| s + 1);
         let phase = self.set.bus_phase;
         match (self.svc.newest_cycle(), next) {
-            // the run's first cycle has no deadline (fake-hardware's START): its
-            // commands are awaited, as in lockstep
-            (Some(0), 0) => {
+            // the warm-up's cycles have no deadline (runtime::clock::WARMUP_CYCLES):
+            // their commands are awaited, as in lockstep
+            (Some(n), k) if is_warmup(k) && is_warmup(n) && n >= k => {
                 self.take_in()?;
-                if self.all_in(0) {
-                    return Ok(Some(0));
+                if self.all_in(k) {
+                    return Ok(Some(k));
                 }
             }
-            // before the first tick, and after cycle 0 until cycle 1's tick (the
-            // schedule starts with it)
-            (None, _) | (Some(0), 1) => {
+            // before a warm-up cycle's tick, and before the schedule's first
+            (n, k) if n.is_none_or(|n| n < k) && k <= WARMUP_CYCLES => {
                 if self.idling() {
                     self.idle()?;
                 }
@@ -793,10 +792,10 @@ impl Driver<'_> {
             return Ok(());
         }
         let patience = match self.set.mode {
-            Mode::Realtime if k > 0 => {
+            Mode::Realtime if !is_warmup(k) => {
                 ((1.0 - self.set.bus_phase) * 0.5 * self.set.td * 1e9) as u64
             }
-            // the run's first cycle has no deadline (fake-hardware's START)
+            // the warm-up's cycles have no deadline
             _ => self.set.lockstep_timeout_ns,
         };
         let until = now_ns() + patience;

@@ -6,9 +6,10 @@
 //!
 //! * Lockstep: once every winch's servo command k is in (the master waits for them),
 //!   the drive commands of cycle k go out together.
-//! * Realtime: the bus has a slot in every cycle, `realtime.bus_phase` of the cycle
-//!   after its release (a timed wake-up, not one per command). At the slot of cycle k
-//!   each winch's servo command k goes out; a winch whose command is not in gets the
+//! * Realtime: cycle k's drive commands go out once every winch's servo command k
+//!   is in, at the latest at the bus slot, `realtime.bus_phase` of the cycle after
+//!   its release (the driver wakes once a cycle: when the gate its controllers pass
+//!   rings, or at the slot). At the slot a winch whose command is not in gets the
 //!   watchdog's target, flagged late (after `safety.watchdog_cycles` such cycles it
 //!   holds the spring deflection and ramps it to `safety.safe_tension`; when
 //!   commands come back it blends to them over `safety.handover_s`). A command that
@@ -20,6 +21,7 @@
 use crate::limiter::Limiter;
 use control::{DriveMode, Watchdog};
 use msgs::{topic, DriveCmd, DriveState, Sensor, ServoCmd, NO_STAMP};
+use runtime::clock::{is_warmup, WARMUP_CYCLES};
 use runtime::{DriverGroup, Fatal, Inputs, Mode, Pub, Service, Sub};
 use std::time::Duration;
 
@@ -46,9 +48,35 @@ struct Axis {
 }
 
 impl Axis {
-    /// Takes in what came: the drive feedback (reported on), the newest sample,
-    /// the servo commands (those of cycles already sent are too late).
+    /// Takes in what came: the drive feedback (reported on), then the newest
+    /// sample and the servo commands (those of cycles already sent are too late).
     fn take_in(
+        &mut self,
+        p: &Ports,
+        sent_for: Option<u64>,
+        fail: &dyn Fn(String) -> Fatal,
+    ) -> Result<(), Fatal> {
+        self.take_feedback(p, fail)?;
+        self.take_commands(p, sent_for, fail)
+    }
+
+    /// The drive feedback: reported on as the servo state; the first one seeds the
+    /// limiter and the watchdog (so the first command cannot jump).
+    fn take_feedback(&mut self, p: &Ports, fail: &dyn Fn(String) -> Fatal) -> Result<(), Fatal> {
+        while let Some(fb) = p.feedback.receive().map_err(fail)? {
+            if self.limiter.last.is_none() {
+                self.limiter.last = Some(fb.theta_target);
+            }
+            if let Some(w) = self.watchdog.as_mut() {
+                w.seed(fb.theta_target);
+            }
+            p.state.send_quiet(&fb).map_err(fail)?;
+        }
+        Ok(())
+    }
+
+    /// The newest sample (the watchdog's) and the servo commands.
+    fn take_commands(
         &mut self,
         p: &Ports,
         sent_for: Option<u64>,
@@ -56,16 +84,6 @@ impl Axis {
     ) -> Result<(), Fatal> {
         while let Some(s) = p.sensors.receive().map_err(fail)? {
             self.measured = Some(s);
-        }
-        while let Some(fb) = p.feedback.receive().map_err(fail)? {
-            if self.limiter.last.is_none() {
-                // start from where the drive is, so the first command cannot jump
-                self.limiter.last = Some(fb.theta_target);
-            }
-            if let Some(w) = self.watchdog.as_mut() {
-                w.seed(fb.theta_target);
-            }
-            p.state.send_quiet(&fb).map_err(fail)?;
         }
         while let Some(c) = p.cmds.receive().map_err(fail)? {
             self.last_cmd = Some(self.last_cmd.map_or(c.stamp, |l| l.max(c.stamp)));
@@ -126,7 +144,7 @@ impl Axis {
 }
 
 /// How often a realtime driver looks for what it waits for outside its bus slots
-/// (the first tick, the run's first cycle's commands, a cycle's tick).
+/// (the warm-up's commands, the schedule's first tick).
 const FIRST_CYCLE_POLL: Duration = Duration::from_micros(50);
 
 /// Runs the driver of the direct bus `group`.
@@ -161,13 +179,11 @@ pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
             measured: None,
         });
     }
-    // lockstep: woken by the commands; realtime: by the clock, at the bus slot
+    // woken once a cycle's commands are all in (the controllers pass the gate, the
+    // last rings it); realtime: at the latest at the bus slot
+    let gate = runtime::Bell::open(&group.gate()).map_err(fail)?;
     let inputs = Inputs::new().map_err(fail)?;
-    let inputs = match mode {
-        Mode::Lockstep => inputs.arm(ports.iter().map(|p| p.cmds.listener())),
-        Mode::Realtime => inputs.arm(std::iter::empty()),
-    }
-    .map_err(fail)?;
+    let inputs = inputs.arm([Ok(&gate)]).map_err(fail)?;
     let mut limited = 0u64;
     let mut sent_for: Option<u64> = None;
     let mut out: Vec<(usize, DriveCmd)> = Vec::with_capacity(axes.len());
@@ -180,54 +196,56 @@ pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
                 for (a, p) in axes.iter_mut().zip(&ports) {
                     a.take_in(p, sent_for, &fail)?;
                 }
-                // every winch's command of one cycle is in (the newest: a master that
-                // gave up on a cycle after its timeout went on without it)
-                let next = sent_for.map_or(0, |s| s + 1);
-                match axes[0].pending.map(|c| c.stamp) {
-                    Some(k)
-                        if k >= next
-                            && axes.iter().all(|a| a.pending.is_some_and(|c| c.stamp == k)) =>
-                    {
-                        k
-                    }
-                    _ => continue,
+                match complete(&axes, sent_for.map_or(0, |s| s + 1)) {
+                    Some(k) => k,
+                    None => continue,
                 }
             }
             Mode::Realtime => {
                 let next = sent_for.map_or(0, |s| s + 1);
                 match (svc.newest_cycle(), next) {
-                    // the run's first cycle has no deadline (fake-hardware's START):
-                    // its commands are awaited, as in lockstep
-                    (Some(0), 0) => {
+                    // before the first tick
+                    (None, _) => {
+                        svc.pause(FIRST_CYCLE_POLL);
+                        continue;
+                    }
+                    // the warm-up's cycles have no deadline (runtime::clock::
+                    // WARMUP_CYCLES): their commands are awaited, as in lockstep
+                    (Some(n), _) if is_warmup(n) => {
                         for (a, p) in axes.iter_mut().zip(&ports) {
                             a.take_in(p, sent_for, &fail)?;
                         }
-                        if !axes.iter().all(|a| a.pending.is_some_and(|c| c.stamp == 0)) {
-                            svc.pause(FIRST_CYCLE_POLL);
-                            continue;
+                        match complete(&axes, next) {
+                            Some(k) => k,
+                            None => {
+                                svc.wait(&inputs, FIRST_CYCLE_POLL)?;
+                                continue;
+                            }
                         }
-                        0
                     }
-                    // before the first tick, and after cycle 0 until cycle 1's tick
-                    // (the schedule starts with it)
-                    (None, _) | (Some(0), 1) => {
+                    // after the warm-up, before the schedule's first tick
+                    (Some(n), k) if n < k && k == WARMUP_CYCLES => {
                         svc.pause(FIRST_CYCLE_POLL);
                         continue;
                     }
                     _ => {
-                        if let Some(wait) = svc.until_phase(next, phase) {
-                            svc.sleep_until(runtime::clock::now_ns() + wait.as_nanos() as u64);
+                        // the commands now, the feedback once they are on the bus
+                        for (a, p) in axes.iter_mut().zip(&ports) {
+                            a.take_commands(p, sent_for, &fail)?;
                         }
                         // the newest cycle whose slot has come (a driver woken late
                         // skips the slots it slept through: their drives held, a miss
-                        // each)
-                        let Some(k) = svc.cycle_at_phase(phase).filter(|&k| k >= next) else {
-                            continue;
-                        };
-                        for (a, p) in axes.iter_mut().zip(&ports) {
-                            a.take_in(p, sent_for, &fail)?;
+                        // each); before the slot, the cycle once all its commands are in
+                        match svc.cycle_at_phase(phase).filter(|&k| k >= next) {
+                            Some(k) => k,
+                            None if complete(&axes, next) == Some(next) => next,
+                            None => {
+                                if let Some(wait) = svc.until_phase(next, phase) {
+                                    svc.wait(&inputs, wait)?;
+                                }
+                                continue;
+                            }
                         }
-                        k
                     }
                 }
             }
@@ -240,10 +258,22 @@ pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
         }
         let sent_us = svc.sent_us(k);
         send(&ports, &mut out, sent_us, &fail)?;
+        if mode == Mode::Realtime {
+            for (a, p) in axes.iter_mut().zip(&ports) {
+                a.take_feedback(p, &fail)?;
+            }
+        }
         sent_for = Some(k);
         svc.done(k, limited);
     }
     Ok(())
+}
+
+/// The cycle from `next` on whose command every winch has in, if any (the newest:
+/// a master that gave up on a cycle after its timeout went on without it).
+fn complete(axes: &[Axis], next: u64) -> Option<u64> {
+    let k = axes.first()?.pending?.stamp;
+    (k >= next && axes.iter().all(|a| a.pending.is_some_and(|c| c.stamp == k))).then_some(k)
 }
 
 /// Puts a cycle's drive commands (each with its axis) on the bus: all quietly but

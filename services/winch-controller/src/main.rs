@@ -41,10 +41,28 @@ fn run() -> Result<(), Fatal> {
     let plans = svc.subscriber::<Plan>(&topic::winch(i, topic::PLAN_CONTROLLER))?;
     let replay = svc.args.replay;
     let out = svc.publisher::<ServoCmd>(&topic::winch(i, topic::SERVO_CMD))?;
+    // the gate of the driver of this winch's bus: it wakes when its last winch's
+    // command of a cycle is in
+    let (gate, on_bus) = match svc
+        .deployment
+        .driver_groups()
+        .iter()
+        .find(|g| g.winches.contains(&i))
+    {
+        Some(g) => (
+            runtime::Bell::open(&g.gate()).map_err(|e| Fatal(format!("{name}: {e}")))?,
+            g.winches.len() as u32,
+        ),
+        None => {
+            return Err(Fatal(format!(
+                "{name}: winch {i} is on no servo driver's bus"
+            )))
+        }
+    };
     let inputs = Inputs::new().map_err(|e| Fatal(format!("{name}: {e}")))?;
     // what completes a cycle: the estimate always comes last (it needs the sensor
     // sample, and in lockstep the force command); in realtime a missing one is
-    // waited out until ESTIMATE_WAIT of the cycle (a timed wake-up)
+    // waited out until ESTIMATE_WAIT of the way to the bus slot (a timed wake-up)
     let wakers = match svc.args.replay {
         true => vec![estimates.listener(), plans.listener()],
         false => vec![estimates.listener()],
@@ -53,6 +71,7 @@ fn run() -> Result<(), Fatal> {
         .arm(wakers)
         .map_err(|e| Fatal(format!("{name}: {e}")))?;
     let idle = Duration::from_millis(100);
+    let estimate_wait = ESTIMATE_WAIT * svc.deployment.realtime.bus_phase;
     let (mut s_box, mut f_box, mut e_box): (Inbox<Sensor>, Inbox<ForceCmd>, Inbox<EstimateMsg>) =
         (Inbox::new(64), Inbox::new(64), Inbox::new(64));
     let mut p_box = Inbox::new(64);
@@ -72,7 +91,7 @@ fn run() -> Result<(), Fatal> {
         let timeout = match (mode, replay) {
             (Mode::Realtime, false) => {
                 let k = s_box.first_from(next).map_or(next, |s| s.stamp);
-                svc.until_phase(k, ESTIMATE_WAIT)
+                svc.until_phase(k, estimate_wait)
                     .map_or(Duration::from_secs_f64(0.2 * td), |d| d.max(MIN_WAIT))
                     .min(idle)
             }
@@ -136,10 +155,10 @@ fn run() -> Result<(), Fatal> {
                     },
                     Mode::Realtime => {
                         let e = e_box.get(k);
-                        // the estimate's time is up at ESTIMATE_WAIT of the cycle (or,
+                        // the estimate's time is up at `estimate_wait` of the cycle (or,
                         // before the first tick, that long after the sample came)
                         let waited_out = match svc.due_ns(k) {
-                            Some(due) => now_ns() >= due + (ESTIMATE_WAIT * td * 1e9) as u64,
+                            Some(due) => now_ns() >= due + (estimate_wait * td * 1e9) as u64,
                             None => {
                                 let since = match sensor_seen {
                                     Some((sk, at)) if sk == k => at,
@@ -149,7 +168,7 @@ fn run() -> Result<(), Fatal> {
                                         now
                                     }
                                 };
-                                since.elapsed().as_secs_f64() >= ESTIMATE_WAIT * td
+                                since.elapsed().as_secs_f64() >= estimate_wait * td
                             }
                         };
                         if e.is_none() && !waited_out {
@@ -203,6 +222,7 @@ fn run() -> Result<(), Fatal> {
                 sent_us,
             })
             .map_err(err)?;
+            gate.arrive(k, on_bus);
             if last_force.is_none_or(|l| f.stamp > l.stamp) {
                 last_force = Some(f);
             }
@@ -224,10 +244,10 @@ fn run() -> Result<(), Fatal> {
     Ok(())
 }
 
-/// Realtime: how far into its cycle (a fraction of it) a controller waits for the
-/// cycle's estimate before it goes on without (with the newest, or the offline
-/// parameters).
-const ESTIMATE_WAIT: f64 = 0.4;
+/// Realtime: how far into its cycle a controller waits for the cycle's estimate
+/// before it goes on without (with the newest, or the offline parameters), as a
+/// share of the time to the bus slot: the rest is for the commands of every winch.
+const ESTIMATE_WAIT: f64 = 2.0 / 3.0;
 /// The shortest timed wait (a deadline just past is acted on at the next look).
 const MIN_WAIT: Duration = Duration::from_micros(20);
 

@@ -3,9 +3,12 @@
 //! reports its late cycles (and the stage they are owed to), the release lateness,
 //! the CPU each kind of process took per cycle, the share of the machine's cores
 //! the whole deployment took, and the force error. Beside them, the machine's own
-//! floor: a cyclictest-style probe (one SCHED_FIFO thread waking every period,
-//! nothing else running) over the same duration, with its wake-up latency and the
-//! periods it overran. A late cycle the probe would have seen too is the machine's.
+//! floor: a cyclictest-style probe (a SCHED_FIFO thread on each CPU waking every
+//! period, nothing else running) over the same duration, with its wake-up latency,
+//! its stalls (wake-ups later than half a period: one that long anywhere in a
+//! cycle's chain makes the cycle late) and the periods it overran. Late cycles are
+//! read against the stalls: this VM is a guest whose CPUs the host takes away now
+//! and then, which no setting inside it can prevent.
 
 use crate::up;
 use runtime::clock::{now_ns, sleep_until};
@@ -83,10 +86,16 @@ pub struct Probe {
     pub rate_hz: f64,
     /// Duration [s].
     pub duration_s: f64,
-    /// Wake-ups.
+    /// Wake-ups (of every CPU's thread).
     pub wakeups: u64,
     /// Wake-up latency p50, p99, max [µs].
     pub latency_us: [f64; 3],
+    /// Wake-ups later than half a period: a stall that long anywhere in a cycle's
+    /// chain leaves the cycle too little of its period (the stack's p99 chain takes
+    /// about half of a 1 kHz period).
+    pub stalls: u64,
+    /// Those by CPU.
+    pub stalls_by_cpu: Vec<(usize, u64)>,
     /// Periods overrun: a wake-up later than a whole period.
     pub overruns: u64,
     /// Wake-ups later than 1 ms.
@@ -236,37 +245,64 @@ fn cell(o: &up::Outcome, w: usize, r: f64, d: f64) -> Cell {
     }
 }
 
-/// One SCHED_FIFO thread at `priority` waking every period for `duration_s`: its
-/// wake-up latency and overruns (a cyclictest).
+/// One SCHED_FIFO thread at `priority` on each CPU this process may use, each
+/// waking every period for `duration_s`: their wake-up latency, stalls and
+/// overruns (a cyclictest, `-t -a`).
 pub fn probe(rate_hz: f64, duration_s: f64, priority: i32) -> Result<Probe, String> {
     let period = (1e9 / rate_hz) as u64;
     let n = (duration_s * rate_hz).round() as u64;
-    let handle = std::thread::spawn(move || -> Result<Vec<u32>, String> {
-        let param = libc::sched_param {
-            sched_priority: priority,
-        };
-        // SAFETY: this thread's own policy
-        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
-            let e = std::io::Error::last_os_error();
-            return Err(runtime::realtime::refusal(
-                "winch bench: the probe",
-                priority,
-                &e,
-            ));
-        }
-        runtime::realtime::no_timer_slack();
-        let mut lat = Vec::with_capacity(n as usize);
-        let start = now_ns() + period;
-        for k in 0..n {
-            let due = start + k * period;
-            sleep_until(due);
-            lat.push(now_ns().saturating_sub(due).min(u32::MAX as u64) as u32);
-        }
-        Ok(lat)
-    });
-    let mut lat = handle
-        .join()
-        .map_err(|_| "winch bench: the probe thread failed".to_string())??;
+    let cpus = runtime::affinity::allowed()?;
+    let start = now_ns() + 10 * period;
+    let threads: Vec<_> = cpus
+        .iter()
+        .map(|&cpu| {
+            std::thread::spawn(move || -> Result<(usize, Vec<u32>), String> {
+                // SAFETY: this thread's own affinity and policy, from plain values
+                unsafe {
+                    let mut set: libc::cpu_set_t = std::mem::zeroed();
+                    libc::CPU_SET(cpu, &mut set);
+                    if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0
+                    {
+                        return Err(format!(
+                            "winch bench: the probe cannot run on CPU {cpu}: {}",
+                            std::io::Error::last_os_error()
+                        ));
+                    }
+                    let param = libc::sched_param {
+                        sched_priority: priority,
+                    };
+                    if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+                        let e = std::io::Error::last_os_error();
+                        return Err(runtime::realtime::refusal(
+                            "winch bench: the probe",
+                            priority,
+                            &e,
+                        ));
+                    }
+                }
+                runtime::realtime::no_timer_slack();
+                let mut lat = Vec::with_capacity(n as usize);
+                for k in 0..n {
+                    let due = start + k * period;
+                    sleep_until(due);
+                    lat.push(now_ns().saturating_sub(due).min(u32::MAX as u64) as u32);
+                }
+                Ok((cpu, lat))
+            })
+        })
+        .collect();
+    let mut lat = Vec::new();
+    let mut stalls_by_cpu = Vec::new();
+    for t in threads {
+        let (cpu, l) = t
+            .join()
+            .map_err(|_| "winch bench: the probe thread failed".to_string())??;
+        stalls_by_cpu.push((
+            cpu,
+            l.iter().filter(|&&x| 2 * x as u64 > period).count() as u64,
+        ));
+        lat.extend(l);
+    }
     let overruns = lat.iter().filter(|&&l| l as u64 >= period).count() as u64;
     let over_1ms = lat.iter().filter(|&&l| l >= 1_000_000).count() as u64;
     lat.sort_unstable();
@@ -283,6 +319,8 @@ pub fn probe(rate_hz: f64, duration_s: f64, priority: i32) -> Result<Probe, Stri
             q(0.99),
             lat.last().map_or(0.0, |&l| l as f64 * 1e-3),
         ],
+        stalls: stalls_by_cpu.iter().map(|(_, n)| n).sum(),
+        stalls_by_cpu,
         overruns,
         over_1ms,
     })
@@ -338,13 +376,26 @@ pub fn render(t: &Capacity) -> String {
     if !t.probes.is_empty() {
         let _ = writeln!(
             s,
-            "machine floor (one SCHED_FIFO thread, nothing else running):"
+            "machine floor (a SCHED_FIFO thread on each CPU, nothing else running):"
         );
         for p in &t.probes {
+            let by_cpu: Vec<String> = p
+                .stalls_by_cpu
+                .iter()
+                .map(|(c, n)| format!("CPU {c} {n}"))
+                .collect();
             let _ = writeln!(
                 s,
-                "{:>14.0} Hz {:>7} wake-ups, latency p50/p99/max {:.0}/{:.0}/{:.0} µs, {} periods overrun, {} over 1 ms",
-                p.rate_hz, p.wakeups, p.latency_us[0], p.latency_us[1], p.latency_us[2], p.overruns, p.over_1ms
+                "{:>14.0} Hz {:>7} wake-ups, latency p50/p99/max {:.0}/{:.0}/{:.0} µs, {} stalls over half a period ({}), {} periods overrun, {} over 1 ms",
+                p.rate_hz,
+                p.wakeups,
+                p.latency_us[0],
+                p.latency_us[1],
+                p.latency_us[2],
+                p.stalls,
+                by_cpu.join(", "),
+                p.overruns,
+                p.over_1ms
             );
         }
     }
