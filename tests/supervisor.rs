@@ -410,7 +410,7 @@ fn cpus_allowed(pid: u32) -> String {
 }
 
 #[test]
-fn a_lockstep_run_keeps_its_processes_on_one_cpu_and_a_list_moves_one() {
+fn a_one_cpu_lockstep_run_keeps_its_processes_on_one_cpu_and_a_list_moves_one() {
     let sb = Sandbox::new("sup_cpus");
     let cfg = deployment(
         &sb,
@@ -423,7 +423,7 @@ fn a_lockstep_run_keeps_its_processes_on_one_cpu_and_a_list_moves_one() {
             ),
             (
                 "[servo_driver]",
-                "[supervisor.cpus]\nlogger = [0]\n\n[servo_driver]",
+                "[supervisor]\nplacement = \"one-cpu\"\n[supervisor.cpus]\nlogger = [0]\n\n[servo_driver]",
             ),
         ],
     );

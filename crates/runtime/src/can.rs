@@ -182,6 +182,7 @@ mod tests {
         let root = std::env::temp_dir().join(format!("winch-{tag}"));
         std::env::set_var(crate::ENV_ROOT, &root);
         let node = crate::create_node("can-test").unwrap();
+        let cfg = crate::iceoryx_config().unwrap();
         let mut a = IoxBus::open(&node, "t").unwrap();
         let mut b = IoxBus::open(&node, "t").unwrap();
         assert_ne!(a.sender(), b.sender());
@@ -207,6 +208,9 @@ mod tests {
         );
         assert_eq!(e.lines().count(), 1);
         drop((a, b, node));
+        // and the node counter iceoryx2 keeps in /dev/shm under the test's prefix
+        // SAFETY: this test's own namespace, its only node dropped
+        unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }.unwrap();
         let _ = std::fs::remove_dir_all(root);
     }
 }

@@ -1,22 +1,24 @@
 //! Real-time settings of a realtime deployment (`[realtime]`): the scheduling class
-//! and priority of each service, memory locking, and the phase of the cycle at which
-//! the servo drivers put the cycle's commands on the bus. Lockstep runs ignore the
-//! scheduling and locking (they are paced by their data, not by the clock).
+//! and priority of each service, memory locking, and the bus slot (the phase of the
+//! cycle by which the servo drivers put the cycle's commands on the bus). Lockstep runs ignore the
+//! scheduling and locking (they are paced by their data, not by the clock; their
+//! processes run SCHED_BATCH).
 //!
 //! ```toml
 //! [realtime]
 //! scheduling = "fifo"        # or "other" (the default: the normal time-sharing class)
 //! lock_memory = true         # mlockall in every process: no page fault in a cycle
-//! bus_phase = 0.75           # the bus slot, as a fraction of the cycle after its release
+//! bus_phase = 0.75           # the bus slot: the latest a driver waits for the commands
 //! [realtime.priority]        # SCHED_FIFO priorities by binary name (1..=99)
 //! logger = 20
 //! ```
 //!
 //! The default priorities follow the cycle's chain: the clock master highest (its
 //! wake-up is the cycle's release), then the bus slot, then each stage after the one
-//! that feeds it (every winch's estimate before any command: the last winch's
-//! estimate is not held back by the others' commands), and the logger below the
-//! whole control path; the supervisor keeps the normal class. A
+//! that feeds it (a winch's command is done as soon as its estimate is in, and in
+//! an overload the commands, which have the deadline, win over the estimates, which
+//! a controller can wait out), and the logger below the whole control path; the
+//! supervisor keeps the normal class. A
 //! refusal by the system (no privilege, no real-time budget) is one line naming the
 //! service and the setting, never a silent fallback.
 
@@ -47,8 +49,10 @@ pub struct RealtimeSection {
     /// Lock every process's memory (`mlockall(MCL_CURRENT | MCL_FUTURE)`).
     #[serde(default)]
     pub lock_memory: bool,
-    /// When, as a fraction of the cycle after its release, a servo driver puts the
-    /// cycle's commands on the bus: a command that comes later missed its cycle.
+    /// The bus slot, as a fraction of the cycle after its release: the latest a
+    /// servo driver waits for the cycle's commands (a direct-bus driver sends them
+    /// once all are in; a CANopen master sends its SYNC at the slot). A command that
+    /// comes later missed its cycle, and the driver's watchdog stood in.
     #[serde(default = "default_bus_phase")]
     pub bus_phase: f64,
     /// SCHED_FIFO priorities by binary name, over the defaults.
@@ -78,8 +82,8 @@ pub fn default_priority(kind: ServiceKind) -> Option<i32> {
         ServiceKind::ServoDriver => Some(75),
         ServiceKind::SensorAcq => Some(70),
         ServiceKind::OuterLoop => Some(65),
-        ServiceKind::Estimator => Some(62),
         ServiceKind::WinchController => Some(60),
+        ServiceKind::Estimator => Some(55),
         ServiceKind::Logger => Some(20),
         ServiceKind::Supervisor => None,
     }
@@ -231,8 +235,8 @@ mod tests {
             ServiceKind::ServoDriver,
             ServiceKind::SensorAcq,
             ServiceKind::OuterLoop,
-            ServiceKind::Estimator,
             ServiceKind::WinchController,
+            ServiceKind::Estimator,
         ];
         for w in chain.windows(2) {
             assert!(s.priority(w[0], true) > s.priority(w[1], true), "{w:?}");

@@ -138,14 +138,14 @@ pub struct SupervisorSection {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Placement {
-    /// Lockstep: `one-cpu`; realtime: `free`.
+    /// `free`. (It was `one-cpu` for lockstep while a wake-up went through an
+    /// iceoryx2 event and cost tens of µs across CPUs; with the futex bells the
+    /// 4-winch lab runs 14-16× real time on both CPUs against 13.5-14.3× on one,
+    /// the 8-winch one 8.1-9.7× against 6.8-7.1×.)
     #[default]
     Auto,
-    /// Every process on one CPU the supervisor picks. A lockstep cycle is a chain
-    /// of processes that run one after the other, and on a VM waking a process on
-    /// another CPU costs tens of µs (an inter-processor interrupt) where a switch
-    /// on the same CPU costs a few: a lockstep run on one CPU is faster, and
-    /// parallel runs spread over the CPUs.
+    /// Every process on one CPU the supervisor picks: parallel lockstep runs
+    /// spread over the CPUs.
     OneCpu,
     /// Wherever the scheduler puts them.
     Free,
@@ -216,8 +216,8 @@ impl SupervisorSection {
             return Some(c.clone());
         }
         match (self.placement, lockstep) {
-            (Placement::OneCpu, _) | (Placement::Auto, true) => Some(vec![picked]),
-            (Placement::Free, _) | (Placement::Auto, false) => None,
+            (Placement::OneCpu, _) => Some(vec![picked]),
+            (Placement::Free | Placement::Auto, _) => None,
         }
     }
 
@@ -483,10 +483,10 @@ restart = "on-failure"
     }
 
     #[test]
-    fn placement_puts_lockstep_on_one_cpu_and_lists_win() {
+    fn placement_is_free_unless_one_cpu_and_lists_win() {
         let auto = section("");
         assert_eq!(auto.placement, Placement::Auto);
-        assert_eq!(auto.cpus(ServiceKind::Estimator, true, 1), Some(vec![1]));
+        assert_eq!(auto.cpus(ServiceKind::Estimator, true, 1), None);
         assert_eq!(auto.cpus(ServiceKind::Estimator, false, 1), None);
         let s = section("placement = \"free\"\n[cpus]\nlogger = [0, 1]\n");
         s.check().unwrap();

@@ -491,9 +491,16 @@ mod tests {
     fn the_probe_measures_its_wake_ups() {
         // short: a smoke test of the measurement, not the machine's floor
         let p = probe(1000.0, 0.2, 10).unwrap();
-        assert_eq!(p.wakeups, 200);
+        let cpus = runtime::affinity::allowed().unwrap();
+        // a thread on each CPU, 200 wake-ups each
+        assert_eq!(p.wakeups, 200 * cpus.len() as u64);
+        assert_eq!(
+            p.stalls_by_cpu.iter().map(|(c, _)| *c).collect::<Vec<_>>(),
+            cpus
+        );
+        assert_eq!(p.stalls, p.stalls_by_cpu.iter().map(|(_, n)| n).sum::<u64>());
         assert!(p.latency_us[0] <= p.latency_us[1] && p.latency_us[1] <= p.latency_us[2]);
-        assert!(p.overruns <= p.wakeups);
+        assert!(p.overruns <= p.stalls && p.stalls <= p.wakeups);
     }
 
     #[test]
