@@ -498,7 +498,10 @@ mod tests {
             p.stalls_by_cpu.iter().map(|(c, _)| *c).collect::<Vec<_>>(),
             cpus
         );
-        assert_eq!(p.stalls, p.stalls_by_cpu.iter().map(|(_, n)| n).sum::<u64>());
+        assert_eq!(
+            p.stalls,
+            p.stalls_by_cpu.iter().map(|(_, n)| n).sum::<u64>()
+        );
         assert!(p.latency_us[0] <= p.latency_us[1] && p.latency_us[1] <= p.latency_us[2]);
         assert!(p.overruns <= p.stalls && p.stalls <= p.wakeups);
     }
