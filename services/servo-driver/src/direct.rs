@@ -21,7 +21,7 @@
 use crate::limiter::Limiter;
 use control::{DriveMode, Watchdog};
 use msgs::{topic, DriveCmd, DriveState, Sensor, ServoCmd, NO_STAMP};
-use runtime::clock::{is_warmup, WARMUP_CYCLES};
+use runtime::clock::is_warmup;
 use runtime::{DriverGroup, Fatal, Inputs, Mode, Pub, Service, Sub};
 use std::time::Duration;
 
@@ -210,7 +210,8 @@ pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
                         continue;
                     }
                     // the warm-up's cycles have no deadline (runtime::clock::
-                    // WARMUP_CYCLES): their commands are awaited, as in lockstep
+                    // WARMUP_CYCLES): their commands are awaited, as in lockstep, and
+                    // so is the schedule's first tick
                     (Some(n), _) if is_warmup(n) => {
                         for (a, p) in axes.iter_mut().zip(&ports) {
                             a.take_in(p, sent_for, &fail)?;
@@ -222,11 +223,6 @@ pub fn run(mut svc: Service, group: DriverGroup) -> Result<(), Fatal> {
                                 continue;
                             }
                         }
-                    }
-                    // after the warm-up, before the schedule's first tick
-                    (Some(n), k) if n < k && k == WARMUP_CYCLES => {
-                        svc.pause(FIRST_CYCLE_POLL);
-                        continue;
                     }
                     _ => {
                         // the commands now, the feedback once they are on the bus
