@@ -415,7 +415,8 @@ pub struct SwapMsg {
     pub from_generation: u64,
     /// The generation taking over.
     pub to_generation: u64,
-    /// [`SwapMsg::REQUEST`], [`SwapMsg::STATE_READY`] or [`SwapMsg::CAUGHT_UP`].
+    /// [`SwapMsg::REQUEST`], [`SwapMsg::STATE_READY`], [`SwapMsg::CAUGHT_UP`] or
+    /// [`SwapMsg::ABORT`].
     pub kind: u8,
     /// Padding.
     pub _pad: [u8; 7],
@@ -429,6 +430,9 @@ impl SwapMsg {
     /// The new generation has worked through its backlog: it publishes cycle
     /// `stamp` on as the inputs come, and the old one stops publishing there.
     pub const CAUGHT_UP: u8 = 3;
+    /// The supervisor called the swap from `from_generation` to `to_generation` off
+    /// (the new one exited, hung or did not catch up): `from_generation` serves on.
+    pub const ABORT: u8 = 4;
 
     /// A message of `kind` about cycle `stamp`, from generation `from` to `to`.
     pub fn new(kind: u8, stamp: u64, from: u64, to: u64) -> Self {

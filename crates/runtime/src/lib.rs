@@ -11,6 +11,7 @@ pub mod deployment;
 pub mod inbox;
 pub mod ports;
 pub mod realtime;
+pub mod signals;
 pub mod supervision;
 
 pub use bell::Bell;
@@ -20,6 +21,9 @@ pub use deployment::{
 pub use inbox::Inbox;
 use msgs::topic as msgs_topic;
 pub use ports::{Armed, Inputs, Pub, Sub};
+
+/// This deployment's iceoryx2 node (one per process).
+pub type IpcNode = iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>;
 
 use iceoryx2::prelude::*;
 use msgs::{Heartbeat, ServiceKind, Tick};

@@ -17,7 +17,8 @@
 //! that cycle, so the controller, which takes the higher generation, then has only
 //! the new one's estimates (in lockstep the switch cannot hang on which process the
 //! scheduler runs first). G exits when a command used the new generation, and
-//! publishes again if the new one falls silent for [`HANDOVER_WAIT`]. With no answer
+//! publishes again if the new one falls silent for [`HANDOVER_WAIT`] or the supervisor
+//! calls the swap off (`ABORT`: the new one exited, hung or did not catch up). With no answer
 //! within [`HANDOVER_WAIT`], the new one starts cold from the samples it has.
 
 use msgs::{topic, EstimateMsg, ForceCmd, Plan, Sensor, ServiceKind, ServoCmd, SwapMsg};
@@ -129,6 +130,18 @@ fn run() -> Result<(), Fatal> {
                 SwapMsg::CAUGHT_UP if m.from_generation == generation => {
                     quiet_from = Some((m.stamp, Instant::now()));
                 }
+                SwapMsg::ABORT if m.from_generation == generation => {
+                    // the successor is gone: serve on, and take the next request
+                    if let Handover::Written(_, k) = handover {
+                        let _ = std::fs::remove_file(snapshot_path(i, generation, k));
+                    }
+                    tracing::warn!(
+                        "winch {i}: the swap to generation {} is off; generation {generation} serves on",
+                        m.to_generation
+                    );
+                    handover = Handover::None;
+                    quiet_from = None;
+                }
                 SwapMsg::STATE_READY
                     if m.to_generation == generation && waiting_since.is_some() =>
                 {
@@ -173,7 +186,7 @@ fn run() -> Result<(), Fatal> {
         // the controller uses the successor: this generation's work is done
         let mut switched = false;
         while let Some(c) = cmds.receive().map_err(err)? {
-            if let Handover::Written(to) = handover {
+            if let Handover::Written(to, _) = handover {
                 switched |= c.estimate_generation >= to;
             }
         }
@@ -243,7 +256,7 @@ fn run() -> Result<(), Fatal> {
                 tracing::info!(
                     "winch {i}: generation {generation} wrote its state of cycle {k} for generation {to}"
                 );
-                handover = Handover::Written(to);
+                handover = Handover::Written(to, k);
             }
         }
         if !announced && s_box.first_from(next).is_none() {
@@ -276,6 +289,6 @@ enum Handover {
     None,
     /// A successor of this generation asked for the state.
     Asked(u64),
-    /// The state is written; waiting for the controller to switch.
-    Written(u64),
+    /// The state (of the cycle) is written; waiting for the controller to switch.
+    Written(u64, u64),
 }

@@ -17,12 +17,12 @@ use runtime::supervision::{
 use runtime::{Args, Deployment, Fatal, Sub};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// How often the status file is rewritten.
 const STATUS_PERIOD: Duration = Duration::from_millis(250);
+
+mod swap;
 
 fn main() -> std::process::ExitCode {
     runtime::main_of(run)
@@ -62,17 +62,6 @@ struct Proc {
     priority: Option<i32>,
     /// A lockstep run's process: SCHED_BATCH.
     lockstep: bool,
-}
-
-/// A generation on its way out after a hot swap.
-struct Retiring {
-    id: String,
-    label: String,
-    child: Child,
-    since: Instant,
-    from: u64,
-    to: u64,
-    new_pid: u32,
 }
 
 impl Proc {
@@ -146,6 +135,8 @@ fn spawn(dir: &Path, p: &mut Proc) -> Result<(), Fatal> {
         args.push("--takeover".to_string());
     }
     let mut cmd = Command::new(exe);
+    // it stops when the supervisor dies, and its group goes with it
+    runtime::signals::dies_with_parent(&mut cmd);
     if let Some(cpus) = &p.cpus {
         runtime::affinity::pin(&mut cmd, cpus);
     }
@@ -190,33 +181,38 @@ fn take_beats(procs: &mut [Proc], beats: &Sub<Heartbeat>) -> Result<(), Fatal> {
     Ok(())
 }
 
+/// Kills a process and what it started (its process group), and reaps it.
+fn kill_child(c: &mut Child) {
+    runtime::signals::kill_group(c.id(), libc::SIGKILL);
+    let _ = c.wait();
+}
+
 fn kill(p: &mut Proc) {
     if let Some(c) = p.child.as_mut() {
-        let _ = c.kill();
-        let _ = c.wait();
+        kill_child(c);
     }
 }
 
+/// Asks every running process to stop (SIGTERM to its group, all at once, as a
+/// terminal's Ctrl-C would), waits up to 2 s, then kills the rest.
 fn terminate(procs: &mut [Proc]) {
-    for p in procs.iter_mut().rev() {
-        if let Some(c) = p.child.as_mut() {
-            if matches!(c.try_wait(), Ok(None)) {
-                // SAFETY: signalling our own child by pid
-                unsafe {
-                    libc::kill(c.id() as i32, libc::SIGTERM);
-                }
-                let until = Instant::now() + Duration::from_secs(2);
-                while matches!(c.try_wait(), Ok(None)) && Instant::now() < until {
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                if matches!(c.try_wait(), Ok(None)) {
-                    let _ = c.kill();
-                    let _ = c.wait();
-                }
-                if p.state == ProcState::Running || p.state == ProcState::Starting {
-                    p.state = ProcState::Stopped;
-                }
+    let mut asked = Vec::new();
+    for (i, p) in procs.iter_mut().enumerate() {
+        if p.alive() {
+            runtime::signals::kill_group(p.pid(), libc::SIGTERM);
+            asked.push(i);
+            if p.state == ProcState::Running || p.state == ProcState::Starting {
+                p.state = ProcState::Stopped;
             }
+        }
+    }
+    let until = Instant::now() + Duration::from_secs(2);
+    while asked.iter().any(|&i| procs[i].alive()) && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for i in asked {
+        if procs[i].alive() {
+            kill(&mut procs[i]);
         }
     }
 }
@@ -306,12 +302,9 @@ fn run() -> Result<(), Fatal> {
     let args = Args::parse(ServiceKind::Supervisor)?;
     let (dep, _) = Deployment::load(&args.config).map_err(|e| Fatal(format!("supervisor: {e}")))?;
     runtime::init_tracing();
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
-            .map_err(|e| Fatal(format!("supervisor: cannot handle Ctrl-C: {e}")))?;
-    }
+    // Ctrl-C, SIGTERM and SIGHUP end the run; the death of `winch` sends SIGTERM
+    runtime::signals::handle_stop_signals().map_err(|e| Fatal(format!("supervisor: {e}")))?;
+    let stopping = runtime::signals::received;
     let dir = std::env::current_exe()
         .ok()
         .and_then(|p| p.parent().map(Path::to_path_buf))
@@ -421,8 +414,11 @@ fn run() -> Result<(), Fatal> {
                         timeout.as_millis()
                     )));
                 }
-                if stop.load(Ordering::SeqCst) {
-                    return Err(Fatal("supervisor: interrupted during start-up".into()));
+                if let Some(sig) = stopping() {
+                    return Err(Fatal(format!(
+                        "supervisor: interrupted during start-up by {}",
+                        runtime::signals::name(sig)
+                    )));
                 }
                 std::thread::sleep(Duration::from_millis(2));
             }
@@ -447,16 +443,43 @@ fn run() -> Result<(), Fatal> {
     // run: restart what dies or hangs, end when the master has finished
     let total = dep.total_cycles();
     let mut result = Ok(());
-    let mut retiring: Vec<Retiring> = Vec::new();
+    let mut swaps: Vec<swap::Swap> = Vec::new();
     let mut last_status = Instant::now() - STATUS_PERIOD;
     loop {
-        if stop.load(Ordering::SeqCst) {
-            result = Err(Fatal("supervisor: stopped by Ctrl-C".into()));
+        if let Some(sig) = stopping() {
+            result = Err(Fatal(format!(
+                "supervisor: stopped by {}",
+                runtime::signals::name(sig)
+            )));
             break;
         }
         take_beats(&mut procs, &beats)?;
         let master_done = procs[master].state == ProcState::Finished;
-        for p in procs.iter_mut() {
+        // a swap ends before the new generation's process is looked at as any other
+        swaps.retain_mut(|w| {
+            let Some(end) = w.step(&mut procs[w.proc_index]) else {
+                return true;
+            };
+            events.push(w.label.clone(), format!("hot swap: {}", end.message()));
+            if let Some(d) = &run_dir {
+                let (from, to, pid, took) = (w.from, w.to, w.new_pid, w.took_s());
+                answer(
+                    d,
+                    &w.id,
+                    end.ok(),
+                    from,
+                    to,
+                    pid,
+                    took,
+                    end.message().into(),
+                );
+            }
+            false
+        });
+        for (i, p) in procs.iter_mut().enumerate() {
+            if swaps.iter().any(|w| w.proc_index == i) {
+                continue;
+            }
             let now = Instant::now();
             match p.state {
                 ProcState::Finished | ProcState::Failed | ProcState::Stopped => continue,
@@ -536,46 +559,21 @@ fn run() -> Result<(), Fatal> {
         }
         if let Some(d) = &run_dir {
             for (id, req) in take_requests(d) {
-                match start_swap(&dir, &mut procs, &req) {
-                    Ok(r) => {
+                let busy: Vec<usize> = swaps.iter().map(|w| w.proc_index).collect();
+                match swap::start(&dir, &node, &mut procs, &busy, id.clone(), &req) {
+                    Ok(w) => {
                         events.push(
-                            r.label.clone(),
+                            w.label.clone(),
                             format!(
                                 "hot swap: generation {} started (pid {}) beside generation {}",
-                                r.to, r.new_pid, r.from
+                                w.to, w.new_pid, w.from
                             ),
                         );
-                        retiring.push(Retiring { id, ..r });
+                        swaps.push(w);
                     }
                     Err(message) => answer(d, &id, false, 0, 0, 0, 0.0, message),
                 }
             }
-            retiring.retain_mut(|r| {
-                let exited = r.child.try_wait().ok().flatten();
-                let (ok, message) = match exited {
-                    Some(st) if st.success() => (
-                        true,
-                        format!(
-                            "generation {} took over; generation {} exited",
-                            r.to, r.from
-                        ),
-                    ),
-                    Some(st) => (false, format!("generation {} ended badly ({st})", r.from)),
-                    None if r.since.elapsed() > Duration::from_secs(15) => {
-                        let _ = r.child.kill();
-                        let _ = r.child.wait();
-                        (
-                            false,
-                            format!("generation {} did not hand over in 15 s; killed", r.from),
-                        )
-                    }
-                    None => return true,
-                };
-                events.push(r.label.clone(), format!("hot swap: {message}"));
-                let took = r.since.elapsed().as_secs_f64();
-                answer(d, &r.id, ok, r.from, r.to, r.new_pid, took, message);
-                false
-            });
             if last_status.elapsed() >= STATUS_PERIOD {
                 write_status(d, &status(&dep, &mut procs, &events, true));
                 last_status = Instant::now();
@@ -592,13 +590,12 @@ fn run() -> Result<(), Fatal> {
         std::thread::sleep(Duration::from_millis(10));
     }
     terminate(&mut procs);
-    for mut r in retiring {
-        let _ = r.child.kill();
-        let _ = r.child.wait();
+    for w in swaps {
         if let Some(d) = &run_dir {
             let message = "the run ended during the swap".to_string();
-            answer(d, &r.id, false, r.from, r.to, r.new_pid, 0.0, message);
+            answer(d, &w.id, false, w.from, w.to, w.new_pid, 0.0, message);
         }
+        w.abandon();
     }
     for p in procs.iter_mut() {
         if matches!(p.state, ProcState::Running | ProcState::Starting) {
@@ -680,58 +677,6 @@ fn answer(
             let _ = std::fs::rename(&tmp, dir.join(format!("{id}.result.json")));
         }
     }
-}
-
-/// Starts the next generation of a running estimator beside it; the old one is
-/// returned to be watched until it exits.
-fn start_swap(dir: &Path, procs: &mut [Proc], req: &SwapRequest) -> Result<Retiring, String> {
-    if req.service != ServiceKind::Estimator.binary() {
-        return Err(format!(
-            "service `{}`: only the estimator can be swapped while it runs",
-            req.service
-        ));
-    }
-    let Some(p) = procs
-        .iter_mut()
-        .find(|p| p.kind == ServiceKind::Estimator && p.winch == Some(req.winch))
-    else {
-        return Err(format!(
-            "the deployment has no estimator for winch {}",
-            req.winch
-        ));
-    };
-    if p.state != ProcState::Running {
-        return Err(format!("{} is not running ({:?})", p.label(), p.state));
-    }
-    if let Some(b) = &req.binary {
-        let b = PathBuf::from(b);
-        if !b.is_file() {
-            return Err(format!("--binary {}: no such file", b.display()));
-        }
-        p.binary = Some(b);
-    }
-    let Some(old) = p.child.take() else {
-        return Err(format!("{} has no process", p.label()));
-    };
-    let from = p.generation;
-    p.generation += 1;
-    p.takeover = true;
-    if let Err(e) = spawn(dir, p) {
-        // the old generation goes on
-        p.generation = from;
-        p.child = Some(old);
-        p.state = ProcState::Running;
-        return Err(e.to_string());
-    }
-    Ok(Retiring {
-        id: String::new(),
-        label: p.label(),
-        child: old,
-        since: Instant::now(),
-        from,
-        to: p.generation,
-        new_pid: p.pid(),
-    })
 }
 
 /// The supervisor's last act: what the deployment's processes left in shared memory.

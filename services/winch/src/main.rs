@@ -2,6 +2,7 @@
 
 mod bench;
 mod chaos;
+mod clean;
 mod diagnose_cmd;
 mod logfile;
 mod paper;
@@ -47,6 +48,9 @@ enum Command {
     /// Run a deployment in realtime while killing its processes; check it keeps its
     /// promises.
     Chaos(chaos::ChaosArgs),
+    /// Stop and remove what runs whose `winch` died left: processes, shared memory,
+    /// run directories.
+    Clean(clean::CleanArgs),
     /// What the supervisor of a running deployment says about its processes.
     Status(status::StatusArgs),
     /// Start a new generation of a running process beside it and hand over
@@ -93,6 +97,7 @@ fn main() -> ExitCode {
         Command::Up(args) => up::run(&args),
         Command::Replay(args) => replay::run(&args),
         Command::Chaos(args) => chaos::run(&args),
+        Command::Clean(args) => clean::run(&args),
         Command::Status(args) => status::status(&args),
         Command::Swap(args) => swap::run(&args),
         Command::Top(args) => status::top(&args),

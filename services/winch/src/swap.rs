@@ -27,6 +27,12 @@ pub struct SwapArgs {
 
 /// Runs it.
 pub fn run(a: &SwapArgs) -> Result<(), String> {
+    if a.service != msgs::ServiceKind::Estimator.binary() {
+        return Err(format!(
+            "swap {}: only the estimator can be swapped while it runs (`winch swap estimator --winch N`)",
+            a.service
+        ));
+    }
     let dir = crate::status::pick(&a.run)?;
     let status = crate::status::read(&dir)?;
     if !status.running {
@@ -87,22 +93,18 @@ pub fn run(a: &SwapArgs) -> Result<(), String> {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    if !result.ok {
-        return Err(format!(
-            "swap of estimator[{}] failed: {}",
-            a.winch, result.message
-        ));
-    }
     let td = 1.0 / crate::status::rate_hz(&dir)?;
-    println!(
-        "estimator[{}]: generation {} → {} (pid {}) in {:.2} s; {}",
-        a.winch,
-        result.from_generation,
-        result.to_generation,
-        result.pid,
-        result.took_s,
-        result.message
-    );
+    if result.ok {
+        println!(
+            "estimator[{}]: generation {} → {} (pid {}) in {:.2} s; {}",
+            a.winch,
+            result.from_generation,
+            result.to_generation,
+            result.pid,
+            result.took_s,
+            result.message
+        );
+    }
     println!(
         "  controller switched at cycle {}; {} cycles watched, largest estimate age {} cycles ({:.1} ms), {} cycles on the offline parameters",
         watch
@@ -113,6 +115,12 @@ pub fn run(a: &SwapArgs) -> Result<(), String> {
         watch.max_age as f64 * td * 1e3,
         watch.offline
     );
+    if !result.ok {
+        return Err(format!(
+            "swap of estimator[{}] failed: {}",
+            a.winch, result.message
+        ));
+    }
     if watch.switched_at.is_none() {
         return Err("the controller never used the new generation".into());
     }

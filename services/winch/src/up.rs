@@ -70,6 +70,7 @@ fn children_cpu_s() -> f64 {
 
 /// Runs a deployment under the supervisor and reads its result.
 pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
+    crate::clean::before_run();
     let text = std::fs::read_to_string(&a.config)
         .map_err(|e| format!("{}: cannot read: {e}", a.config.display()))?;
     let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
@@ -139,21 +140,32 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
         .map(PathBuf::from)
         .unwrap_or_else(|_| run_dir.join("iox2"));
     let supervisor = sibling("supervisor")?;
+    // SIGTERM and SIGHUP stop the run as Ctrl-C does: the supervisor is told and
+    // ends it; if this process dies anyway, the supervisor gets SIGTERM
+    runtime::signals::handle_stop_signals()?;
     let started = std::time::Instant::now();
     let cpu_before = children_cpu_s();
-    let status = Command::new(&supervisor)
-        .arg("--config")
+    let mut cmd = Command::new(&supervisor);
+    cmd.arg("--config")
         .arg(&dep_file)
         .arg("--log")
         .arg(&record)
-        .env(runtime::ENV_PREFIX, iox_prefix)
-        .env(runtime::ENV_ROOT, iox_root)
-        .env(runtime::ENV_RUN_DIR, &run_dir)
-        .status()
+        .env(runtime::ENV_PREFIX, &iox_prefix)
+        .env(runtime::ENV_ROOT, &iox_root)
+        .env(runtime::ENV_RUN_DIR, &run_dir);
+    runtime::signals::dies_with_parent(&mut cmd);
+    let mut child = cmd
+        .spawn()
         .map_err(|e| format!("cannot start {}: {e}", supervisor.display()))?;
+    let status = wait_forwarding_signals(&mut child)?;
     let wall = started.elapsed().as_secs_f64();
     let cpu_s = children_cpu_s() - cpu_before;
     let last_status = crate::status::read(&run_dir).ok();
+    // a supervisor that did not end on its own (killed) leaves its processes to
+    // stop on their own and its namespace to clean: see to both before the run
+    // directory goes
+    let reaped = std::os::unix::process::ExitStatusExt::signal(&status)
+        .map(|sig| crate::clean::reap(last_status.as_ref(), &iox_prefix, &iox_root, sig));
     if chosen_dir.is_none() {
         let _ = std::fs::remove_dir_all(&run_dir);
     }
@@ -161,6 +173,16 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
         for e in &s.events {
             eprintln!("  t={:.2} s {}: {}", e.t_s, e.label, e.what);
         }
+    }
+    if let Some(line) = reaped {
+        return Err(format!("{line}; log so far: {}", record.display()));
+    }
+    if let Some(sig) = runtime::signals::received() {
+        return Err(format!(
+            "stopped by {}; log so far: {}",
+            runtime::signals::name(sig),
+            record.display()
+        ));
     }
     if !status.success() {
         return Err(format!(
@@ -244,6 +266,29 @@ pub fn print(o: &Outcome) {
             "  dropped {} samples the logger could not take: the log is incomplete",
             summary.dropped
         );
+    }
+}
+
+/// Waits for the supervisor, passing on a stop signal this process receives.
+fn wait_forwarding_signals(
+    child: &mut std::process::Child,
+) -> Result<std::process::ExitStatus, String> {
+    let mut forwarded = None;
+    loop {
+        if let Some(st) = child
+            .try_wait()
+            .map_err(|e| format!("cannot wait for the supervisor: {e}"))?
+        {
+            return Ok(st);
+        }
+        let sig = runtime::signals::received();
+        if sig.is_some() && sig != forwarded {
+            // the supervisor ends the run as on its own Ctrl-C
+            // SAFETY: signalling our own child by pid
+            unsafe { libc::kill(child.id() as i32, sig.unwrap_or(libc::SIGTERM)) };
+            forwarded = sig;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
     }
 }
 

@@ -1,0 +1,265 @@
+//! Faults of the stack's owners and of a hot swap, on real processes: a hot swap to a
+//! binary that exits or hangs rolls back (the old generation serves on); SIGKILL of
+//! the supervisor, SIGTERM or SIGHUP to `winch` and SIGKILL of `winch` leave no
+//! process running and nothing in /dev/shm; `winch clean` removes what a dead
+//! `winch` left.
+
+use e2e::{deployment, pid_of, signal, Sandbox};
+use runtime::supervision::{ProcState, Status};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+fn finish(child: Child) -> (bool, String) {
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+fn all_running(s: &Status) -> bool {
+    s.processes
+        .iter()
+        .all(|p| p.state == ProcState::Running && p.cycle.is_some())
+}
+
+/// Waits up to `timeout` until none of `pids` runs; returns the ones that still do.
+fn wait_gone(pids: &[u32], timeout: Duration) -> Vec<u32> {
+    let until = Instant::now() + timeout;
+    loop {
+        let left: Vec<u32> = pids
+            .iter()
+            .copied()
+            .filter(|&p| runtime::signals::alive(p))
+            .collect();
+        if left.is_empty() || Instant::now() > until {
+            return left;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn swap(sb: &Sandbox, binary: Option<&Path>) -> (bool, String) {
+    let mut c = sb.command("winch");
+    c.args(["swap", "estimator", "--winch", "0", "--run"])
+        .arg(sb.run_dir());
+    if let Some(b) = binary {
+        c.arg("--binary").arg(b);
+    }
+    let out = c.output().unwrap();
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+/// The largest estimate age [cycles] of winch 0's commands from cycle `from` on.
+fn max_estimate_age(log: &Path, from: u64) -> u64 {
+    let run = record::runlog::read(log).unwrap();
+    run.entries
+        .iter()
+        .filter_map(|e| match e {
+            msgs::LogEntry::ServoCmd(0, c) if c.stamp >= from => Some(match c.estimate_stamp {
+                msgs::NO_STAMP => u64::MAX,
+                k => c.stamp.saturating_sub(k),
+            }),
+            _ => None,
+        })
+        .max()
+        .unwrap()
+}
+
+#[test]
+fn a_hot_swap_to_a_binary_that_exits_or_hangs_rolls_back() {
+    let sb = Sandbox::new("fault_swap");
+    let cfg = deployment(
+        &sb,
+        "d.toml",
+        &[
+            ("duration_s = 30.0", "duration_s = 14.0"),
+            (
+                "[servo_driver]",
+                "[supervisor.services.estimator]\nstartup_timeout_ms = 1500\n\n[servo_driver]",
+            ),
+        ],
+    );
+    // a wrapper that hangs, and starts a child of its own
+    let children = sb.path("children");
+    let hang = sb.path("hang.sh");
+    std::fs::write(
+        &hang,
+        format!(
+            "#!/bin/sh\nsleep 600 &\necho $! > {}\nwait\n",
+            children.display()
+        ),
+    )
+    .unwrap();
+    std::process::Command::new("chmod")
+        .args(["+x", hang.to_str().unwrap()])
+        .status()
+        .unwrap();
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
+    let s = sb
+        .wait_status(Duration::from_secs(20), all_running)
+        .expect("the deployment runs");
+    let old = pid_of(&s, "estimator[0]").unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+
+    // a binary that exits at once: the old generation serves on
+    let (ok, out) = swap(&sb, Some(Path::new("/bin/false")));
+    assert!(!ok, "{out}");
+    assert!(
+        out.contains("generation 2 exited") && out.contains("generation 1 serves on"),
+        "{out}"
+    );
+    assert_eq!(out.lines().filter(|l| l.contains("failed")).count(), 1);
+    // a binary that hangs: killed with its child after the start-up timeout
+    let (ok, out) = swap(&sb, Some(&hang));
+    assert!(!ok, "{out}");
+    assert!(
+        out.contains("generation 2 hung") && out.contains("generation 1 serves on"),
+        "{out}"
+    );
+    let grandchild: u32 = std::fs::read_to_string(&children)
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(
+        wait_gone(&[grandchild], Duration::from_secs(2)).is_empty(),
+        "the wrapper's child {grandchild} runs on"
+    );
+    // (the status is rewritten every 250 ms)
+    let back = sb.wait_status(Duration::from_secs(2), |s| {
+        pid_of(s, "estimator[0]") == Some(old)
+    });
+    assert!(back.is_some(), "{:?}", sb.status());
+    // and the old generation still hands over to a good one
+    let (ok, out) = swap(&sb, None);
+    assert!(ok, "{out}");
+    assert!(out.contains("generation 1 → 2"), "{out}");
+
+    let (ok, out) = finish(child);
+    assert!(ok, "{out}");
+    let s = sb.status().unwrap();
+    let est = s
+        .processes
+        .iter()
+        .find(|p| p.label == "estimator[0]")
+        .unwrap();
+    assert_eq!(est.restarts, 0, "{s:?}");
+    // every command after the first 2 s had a fresh estimate (one of the last few
+    // cycles, however loaded the machine), through both failed swaps
+    let age = max_estimate_age(&log, 400);
+    assert!(age <= 20, "an estimate {age} cycles old");
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}
+
+#[test]
+fn sigkill_of_the_supervisor_stops_every_process_and_leaves_no_shared_memory() {
+    let sb = Sandbox::new("fault_supkill");
+    let cfg = deployment(&sb, "d.toml", &[]);
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
+    let s = sb
+        .wait_status(Duration::from_secs(20), all_running)
+        .expect("the deployment runs");
+    let pids: Vec<u32> = s.processes.iter().map(|p| p.pid).collect();
+    let t = Instant::now();
+    signal(s.supervisor_pid, libc::SIGKILL);
+    let (ok, out) = finish(child);
+    assert!(!ok, "{out}");
+    assert!(out.contains("the supervisor died (SIGKILL)"), "{out}");
+    assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
+    assert_eq!(wait_gone(&pids, Duration::ZERO), Vec::<u32>::new(), "{out}");
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+    // what was written stays readable
+    assert!(record::runlog::read(&log).unwrap().span().is_some());
+}
+
+/// `winch up` with the default run directory (`/tmp/winch-run-<pid>-…`), which it
+/// is found by; returns the child, the directory and the status once all runs.
+#[allow(clippy::zombie_processes)] // a failed start panics the test; the test waits
+fn up_default_dir(sb: &Sandbox, log: &Path) -> (Child, PathBuf, Status) {
+    let cfg = deployment(sb, "d.toml", &[]);
+    let child = sb
+        .command("winch")
+        .args(["up", cfg.to_str().unwrap(), "--realtime", "--record"])
+        .arg(log)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let tag = format!("winch-run-{}-", child.id());
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        let dir = std::fs::read_dir(std::env::temp_dir())
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .find(|p| p.file_name().unwrap().to_string_lossy().starts_with(&tag));
+        let status = dir.as_ref().and_then(|d| {
+            let text = std::fs::read_to_string(d.join("status.json")).ok()?;
+            serde_json::from_str::<Status>(&text).ok()
+        });
+        if let (Some(d), Some(s)) = (dir, status.filter(all_running)) {
+            return (child, d, s);
+        }
+        assert!(Instant::now() < until, "the deployment did not come up");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn sigterm_or_sighup_to_winch_stops_the_run_as_ctrl_c_does() {
+    for (sig, name) in [(libc::SIGTERM, "SIGTERM"), (libc::SIGHUP, "SIGHUP")] {
+        let sb = Sandbox::new(&format!("fault_{name}"));
+        let log = sb.path("run.wlog");
+        let (child, dir, s) = up_default_dir(&sb, &log);
+        let mut pids: Vec<u32> = s.processes.iter().map(|p| p.pid).collect();
+        pids.push(s.supervisor_pid);
+        signal(child.id(), sig);
+        let (ok, out) = finish(child);
+        assert!(!ok, "{name}: {out}");
+        assert!(out.contains(&format!("stopped by {name}")), "{out}");
+        assert_eq!(wait_gone(&pids, Duration::ZERO), Vec::<u32>::new(), "{out}");
+        assert!(!dir.exists(), "{} stays", dir.display());
+        assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+        assert!(record::runlog::read(&log).unwrap().span().is_some());
+    }
+}
+
+#[test]
+fn sigkill_of_winch_ends_the_run_and_winch_clean_removes_its_directory() {
+    let sb = Sandbox::new("fault_winchkill");
+    let log = sb.path("run.wlog");
+    let (mut child, dir, s) = up_default_dir(&sb, &log);
+    let mut pids: Vec<u32> = s.processes.iter().map(|p| p.pid).collect();
+    pids.push(s.supervisor_pid);
+    let winch_pid = child.id();
+    signal(winch_pid, libc::SIGKILL);
+    let _ = child.wait();
+    // the supervisor gets SIGTERM and ends the run
+    assert_eq!(wait_gone(&pids, Duration::from_secs(10)), Vec::<u32>::new());
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+    // the run directory of the dead winch is left for `winch clean` (or the next
+    // `winch up`, which a parallel test may start first)
+    let existed = dir.exists();
+    let out = sb.winch(&["clean"]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{text}");
+    assert!(!dir.exists(), "{} stays: {text}", dir.display());
+    if existed {
+        assert!(text.contains(&format!("winch pid {winch_pid}")), "{text}");
+    }
+}
