@@ -263,3 +263,87 @@ fn sigkill_of_winch_ends_the_run_and_winch_clean_removes_its_directory() {
         assert!(text.contains(&format!("winch pid {winch_pid}")), "{text}");
     }
 }
+
+/// Runs `winch ARGS…`, which must fail with one line; returns it.
+fn one_line_error(sb: &Sandbox, args: &[&str]) -> String {
+    let out = sb.winch(args);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+#[test]
+fn bad_deployments_and_options_are_one_line_at_the_users_line_or_key() {
+    let sb = Sandbox::new("fault_input");
+    let lab = |name: &str, from: &str, to: &str| {
+        e2e::deployment_from(&sb, "lab.toml", name, &[(from, to)])
+            .display()
+            .to_string()
+    };
+    let line_of = |file: &str, needle: &str| {
+        std::fs::read_to_string(file)
+            .unwrap()
+            .lines()
+            .position(|l| l.starts_with(needle))
+            .unwrap()
+            + 1
+    };
+    // the user's line and column, not those of a re-written text
+    let f = lab("w.toml", "winches = 4 ", "winches = -1 ");
+    let e = one_line_error(&sb, &["up", &f, "--lockstep", "--duration", "1"]);
+    let at = format!("{f}: line {}, column 11:", line_of(&f, "winches = -1"));
+    assert!(e.contains(&at), "{e}");
+    let f = lab("m.toml", "mass = 15.0", "mas = 15.0");
+    let e = one_line_error(&sb, &["up", &f, "--lockstep"]);
+    let at = format!(
+        "{f}: line {}, column 1: unknown field `mas`",
+        line_of(&f, "mas =")
+    );
+    assert!(e.contains(&at), "{e}");
+    let f = lab("k.toml", "kind = \"eq21\"", "kind = \"pid\"");
+    let e = one_line_error(&sb, &["up", &f, "--lockstep"]);
+    assert!(
+        e.contains(&format!("line {}, column 8", line_of(&f, "kind = \"pid\""))),
+        "{e}"
+    );
+    // sizes the user gives: bounded, named, before anything starts
+    let single = deployment(&sb, "s.toml", &[]).display().to_string();
+    for (d, why) in [
+        ("1e9", "longer than a week"),
+        ("3e6", "longer than a week"),
+        ("1e-9", "0 cycles"),
+    ] {
+        let e = one_line_error(&sb, &["up", &single, "--lockstep", "--duration", d]);
+        assert!(e.contains("--duration") && e.contains(why), "{e}");
+    }
+    for (from, to, key) in [
+        (
+            "lockstep_timeout_ms = 10000",
+            "lockstep_timeout_ms = 0",
+            "deployment.lockstep_timeout_ms",
+        ),
+        ("tau_pred = ", "tau_pred = 1e9 #", "estimator.tau_pred"),
+        ("rate_hz = 200.0", "rate_hz = 1e9", "deployment.rate_hz"),
+        (
+            "name = \"single\"",
+            "name = \"../../escape\"",
+            "deployment.name",
+        ),
+        ("name = \"single\"", "name = \"a\\nb\"", "deployment.name"),
+        ("f_c = 8.0", "f_c = 1e12", "world.f_c"),
+    ] {
+        let f = deployment(&sb, "bad.toml", &[(from, to)])
+            .display()
+            .to_string();
+        let x = sb.path("x.wlog").display().to_string();
+        let e = one_line_error(&sb, &["up", &f, "--lockstep", "--record", &x]);
+        assert!(e.contains(&format!("`{key}`")), "{to}: {e}");
+    }
+    // refused before anything was written
+    assert!(!sb.path("x.wlog").exists());
+    // a command that cannot be swapped is named as given
+    let e = one_line_error(&sb, &["swap", "controller", "--winch", "0"]);
+    assert!(e.contains("swap controller: only the estimator"), "{e}");
+}

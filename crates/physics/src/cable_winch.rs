@@ -172,9 +172,9 @@ pub(crate) fn solve_shaft_for_force(model: &ActuatorModel, f: f64) -> Result<f64
         Ok(th)
     } else {
         Err(PhysicsError::InvalidParameter {
-            name: "actuator.k_theta_r",
-            value: a.k_theta_r,
-            reason: "no shaft angle gives the initial force (spring characteristic not monotone)",
+            name: "initial force",
+            value: f,
+            reason: "no shaft angle of the winch at rest gives this force (beyond its spring's range, or the spring characteristic is not monotone)",
         })
     }
 }

@@ -40,6 +40,39 @@ pub enum DeploymentError {
     },
 }
 
+/// A TOML error as one line: `FILE: line L, column C: message`, placed in `text`.
+fn parse_error(origin: &str, text: &str, e: &toml::de::Error) -> DeploymentError {
+    let at = e.span().map(|span| {
+        let before = &text[..span.start.min(text.len())];
+        let line = before.matches('\n').count() + 1;
+        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+        format!("line {line}, column {column}: ")
+    });
+    DeploymentError::Parse {
+        path: origin.to_string(),
+        message: format!(
+            "{}{}",
+            at.unwrap_or_default(),
+            e.message().replace('\n', " ").trim()
+        ),
+    }
+}
+
+/// The longest run a deployment may ask for [s]: a week (a longer campaign is
+/// several runs; the run's result is computed from every cycle of its log).
+pub const MAX_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
+
+/// The fewest cycles a run may have (the warm-up and a few more).
+pub const MIN_CYCLES: u64 = 10;
+
+/// The shortest lockstep timeout [ms]: below it a loaded machine's slow cycle is
+/// counted as missed.
+pub const MIN_LOCKSTEP_TIMEOUT_MS: u64 = 100;
+
+/// The longest prediction horizon τ_pred [s] (the paper's is 13.5 ms; a horizon of
+/// a second extrapolates the cubic far past any data it fits).
+pub const MAX_TAU_PRED_S: f64 = 1.0;
+
 /// Lockstep (fake-hardware is the master, bit-for-bit repeatable) or realtime.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -346,6 +379,16 @@ pub struct Deployment {
     pub effects: Option<physics::Effects>,
 }
 
+/// Whether `name` may name a run's files: 1 to 64 of `[A-Za-z0-9._-]`, not starting
+/// with '.'.
+fn valid_name(name: &str) -> bool {
+    (1..=64).contains(&name.len())
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+}
+
 impl Deployment {
     /// Reads and checks a deployment file.
     pub fn load(path: &Path) -> Result<(Deployment, String), DeploymentError> {
@@ -360,12 +403,46 @@ impl Deployment {
 
     /// Parses and checks deployment text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Deployment, DeploymentError> {
-        let d: Deployment = toml::from_str(text).map_err(|e| DeploymentError::Parse {
-            path: origin.to_string(),
-            message: e.to_string().replace('\n', " ").trim().to_string(),
-        })?;
+        let d: Deployment = toml::from_str(text).map_err(|e| parse_error(origin, text, &e))?;
         d.check(origin)?;
         Ok(d)
+    }
+
+    /// Parses deployment text with `overrides` (`(table, key, value)`, what a command
+    /// line sets) and checks the result; returns it and its text. An error in the
+    /// text names its line and column in `origin`, as the user wrote it.
+    pub fn parse_with_overrides(
+        text: &str,
+        origin: &str,
+        overrides: &[(&str, &str, toml::Value)],
+    ) -> Result<(Deployment, String), DeploymentError> {
+        let parse = |message: String| DeploymentError::Parse {
+            path: origin.to_string(),
+            message,
+        };
+        let mut doc: toml::Table =
+            toml::from_str(text).map_err(|e| parse_error(origin, text, &e))?;
+        for (table, key, value) in overrides {
+            doc.entry(table.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+                .ok_or_else(|| parse(format!("`{table}` is not a table")))?
+                .insert(key.to_string(), value.clone());
+        }
+        let effective = toml::to_string(&doc).map_err(|e| parse(e.to_string()))?;
+        let d: Deployment = match toml::from_str(&effective) {
+            Ok(d) => d,
+            // the user's own text places the error; failing that (what is missing
+            // was given on the command line) the effective text's message, unplaced
+            Err(e) => {
+                return Err(match toml::from_str::<Deployment>(text) {
+                    Err(e) => parse_error(origin, text, &e),
+                    Ok(_) => parse(e.message().to_string()),
+                })
+            }
+        };
+        d.check(origin)?;
+        Ok((d, effective))
     }
 
     fn check(&self, origin: &str) -> Result<(), DeploymentError> {
@@ -403,6 +480,74 @@ impl Deployment {
             return Err(bad(
                 "deployment.duration_s",
                 format!("{} must be > 0", s.duration_s),
+            ));
+        }
+        if s.duration_s > MAX_DURATION_S {
+            return Err(bad(
+                "deployment.duration_s",
+                format!(
+                    "{} s is longer than a week ({MAX_DURATION_S} s), the longest run; a longer campaign is several runs",
+                    s.duration_s
+                ),
+            ));
+        }
+        if self.total_cycles() < MIN_CYCLES {
+            return Err(bad(
+                "deployment.duration_s",
+                format!(
+                    "{} s is {} cycles at {} Hz; a run has at least {MIN_CYCLES} ({} s)",
+                    s.duration_s,
+                    self.total_cycles(),
+                    s.rate_hz,
+                    MIN_CYCLES as f64 / s.rate_hz
+                ),
+            ));
+        }
+        if s.lockstep_timeout_ms < MIN_LOCKSTEP_TIMEOUT_MS {
+            return Err(bad(
+                "deployment.lockstep_timeout_ms",
+                format!(
+                    "{} ms: at least {MIN_LOCKSTEP_TIMEOUT_MS} (how long a lockstep cycle waits for every process; shorter, a slow cycle counts as missed)",
+                    s.lockstep_timeout_ms
+                ),
+            ));
+        }
+        if !valid_name(&s.name) {
+            return Err(bad(
+                "deployment.name",
+                format!(
+                    "{:?}: a name is 1 to 64 letters, digits, '-', '_' or '.', not starting with '.' (it names the run's log file)",
+                    s.name
+                ),
+            ));
+        }
+        let w = &self.world;
+        if !(w.daq_rate_hz.is_finite() && w.daq_rate_hz > 0.0) {
+            return Err(bad(
+                "world.daq_rate_hz",
+                format!("{} must be > 0", w.daq_rate_hz),
+            ));
+        }
+        let per_cycle = w.daq_rate_hz / s.rate_hz;
+        if per_cycle < 1.0 - 1e-9 || (per_cycle - per_cycle.round()).abs() > 1e-9 {
+            return Err(bad(
+                "deployment.rate_hz",
+                format!(
+                    "{} Hz: a control period must be a whole number of DAQ samples (world.daq_rate_hz = {} Hz gives {per_cycle} per cycle)",
+                    s.rate_hz, w.daq_rate_hz
+                ),
+            ));
+        }
+        if w.force == ForceShape::Constant && !(w.f_c.is_finite() && w.f_c > 0.0) {
+            return Err(bad("world.f_c", format!("{} N must be > 0", w.f_c)));
+        }
+        let tau = self.estimator.tau_pred;
+        if !(tau.is_finite() && (0.0..=MAX_TAU_PRED_S).contains(&tau)) {
+            return Err(bad(
+                "estimator.tau_pred",
+                format!(
+                    "{tau} s: a prediction horizon is 0 to {MAX_TAU_PRED_S} s (the paper's is 0.0135 s)"
+                ),
             ));
         }
         let d = &self.servo_driver;
@@ -469,7 +614,14 @@ impl Deployment {
             sc.actuator
                 .validate()
                 .map_err(|e| bad("actuator", e.to_string()))?;
-            sim::Plant::new(&sc).map_err(|e| bad("world", e.to_string()))?;
+            sim::Plant::new(&sc).map_err(|e| {
+                let e = e.to_string();
+                // the constant force is the one the winch starts at
+                match self.world.force == ForceShape::Constant && e.contains("initial force") {
+                    true => bad("world.f_c", e),
+                    false => bad("world", e),
+                }
+            })?;
         }
         control::Estimator::new(sc.estimator).map_err(|e| bad("estimator", e.to_string()))?;
         control::Controller::new(sc.controller).map_err(|e| bad("controller", e.to_string()))?;
@@ -673,7 +825,7 @@ impl Deployment {
         if self.has_platform() {
             Ok(Box::new(sim::LabPlant::new(&self.lab_scenario())?))
         } else {
-            Ok(Box::new(sim::Plant::new(&self.scenario())?))
+            Ok(Box::new(sim::Plant::new(&self.scenario())?.without_log()))
         }
     }
 
@@ -824,10 +976,127 @@ max_rate = 100.0
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("`world`") && e.contains("td"), "{e}");
+        assert!(
+            e.contains("deployment.rate_hz") && e.contains("whole number of DAQ samples"),
+            "{e}"
+        );
         let e = Deployment::parse(&GOOD.replace("protocol = 3", "protocol = 9"), "x.toml")
             .unwrap_err()
             .to_string();
         assert!(e.contains("deployment.protocol"), "{e}");
+    }
+
+    fn error(text: &str) -> String {
+        Deployment::parse(text, "x.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn errors_of_the_text_name_the_users_line_and_column() {
+        // line 15 of GOOD (it starts with a newline) is `kind = "eq21"`
+        let e = error(&GOOD.replace("kind = \"eq21\"", "kind = \"pid\""));
+        assert!(
+            e.starts_with("x.toml: line 15, column 8: unknown variant `pid`"),
+            "{e}"
+        );
+        let e = error(&GOOD.replace("seed = 3", "seed = 3\nmas = 15.0"));
+        assert!(
+            e.starts_with("x.toml: line 8, column 1: unknown field `mas`"),
+            "{e}"
+        );
+        // and so do they with overrides, which are applied to the user's text
+        let over = [("deployment", "duration_s", toml::Value::from(5.0))];
+        let text = GOOD.replace("kind = \"eq21\"", "kind = \"pid\"");
+        let e = Deployment::parse_with_overrides(&text, "x.toml", &over)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("x.toml: line 15, column 8:"), "{e}");
+        let (d, effective) = Deployment::parse_with_overrides(GOOD, "x.toml", &over).unwrap();
+        assert_eq!(d.deployment.duration_s, 5.0);
+        assert_eq!(Deployment::parse(&effective, "e").unwrap(), d);
+        // a key the file lacks but the command line gives
+        let text = GOOD.replace("duration_s = 2.0\n", "");
+        assert!(Deployment::parse_with_overrides(&text, "x.toml", &over).is_ok());
+        let e = Deployment::parse_with_overrides(&text, "x.toml", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("duration_s"), "{e}");
+    }
+
+    #[test]
+    fn sizes_and_names_are_range_checked_with_the_reason() {
+        let cases = [
+            (
+                "duration_s = 2.0",
+                "duration_s = 1e9",
+                "deployment.duration_s",
+                "a week",
+            ),
+            (
+                "duration_s = 2.0",
+                "duration_s = 1e-9",
+                "deployment.duration_s",
+                "0 cycles",
+            ),
+            (
+                "protocol = 3",
+                "protocol = 3\nlockstep_timeout_ms = 0",
+                "deployment.lockstep_timeout_ms",
+                "at least 100",
+            ),
+            (
+                "tau_pred = 0.0159",
+                "tau_pred = 1e9",
+                "estimator.tau_pred",
+                "0 to 1 s",
+            ),
+            (
+                "tau_pred = 0.0159",
+                "tau_pred = -0.1",
+                "estimator.tau_pred",
+                "0 to 1 s",
+            ),
+            (
+                "rate_hz = 200.0",
+                "rate_hz = 1e9",
+                "deployment.rate_hz",
+                "DAQ samples",
+            ),
+            (
+                "name = \"t\"",
+                "name = \"../../escape\"",
+                "deployment.name",
+                "letters",
+            ),
+            (
+                "name = \"t\"",
+                "name = \"a\\nb\"",
+                "deployment.name",
+                "letters",
+            ),
+            ("name = \"t\"", "name = \"\"", "deployment.name", "letters"),
+            (
+                "force = \"constant\"",
+                "force = \"constant\"\nf_c = 1e12",
+                "world.f_c",
+                "initial force",
+            ),
+            (
+                "force = \"constant\"",
+                "force = \"constant\"\nf_c = -1.0",
+                "world.f_c",
+                "> 0",
+            ),
+        ];
+        for (from, to, key, why) in cases {
+            let e = error(&GOOD.replace(from, to));
+            assert!(
+                e.contains(&format!("`{key}`")) && e.contains(why),
+                "{to}: {e}"
+            );
+            assert_eq!(e.lines().count(), 1, "{e}");
+        }
+        assert!(
+            Deployment::parse(&GOOD.replace("name = \"t\"", "name = \"lab-2.b_c\""), "x").is_ok()
+        );
     }
 }

@@ -317,6 +317,8 @@ pub struct Plant {
     steps: usize,
     step: usize,
     log_every: usize,
+    /// Whether the DAQ log is kept (not in a service's world, which runs for hours).
+    keep_log: bool,
     daq_count: usize,
     sensors: SensorParams,
     ee: EeTrajectory,
@@ -331,7 +333,21 @@ pub struct Plant {
     daq: DaqLog,
 }
 
+/// The DAQ log samples reserved up front (a longer run's log grows).
+const RESERVE_DAQ: usize = 1 << 16;
+
 impl Plant {
+    /// The same world without its DAQ log (fake-hardware's: a run of hours would
+    /// hold every sample in memory; the logger records what the stack sees).
+    pub fn without_log(mut self) -> Plant {
+        self.keep_log = false;
+        self.daq = DaqLog {
+            dt: self.daq.dt,
+            ..DaqLog::default()
+        };
+        self
+    }
+
     /// Builds the world of a scenario at rest, at cycle 0.
     pub fn new(s: &Scenario) -> Result<Plant, SimError> {
         s.sensors.validate()?;
@@ -373,7 +389,8 @@ impl Plant {
             &mut daq.true_theta_w_ddot,
             &mut daq.true_f,
         ] {
-            v.reserve_exact(n_daq);
+            // what a long run needs is taken as it comes, not up front
+            v.reserve_exact(n_daq.min(RESERVE_DAQ));
         }
         let w0 = rig.winch(0);
         let sample = SensorSample {
@@ -391,6 +408,7 @@ impl Plant {
             steps,
             step: 0,
             log_every: s.log_every,
+            keep_log: true,
             daq_count: 0,
             sensors: s.sensors,
             ee: s.ee.clone(),
@@ -496,7 +514,7 @@ impl Plant {
                 f: f_meas,
                 valid: true,
             };
-            if self.daq_count.is_multiple_of(self.log_every) {
+            if self.keep_log && self.daq_count.is_multiple_of(self.log_every) {
                 let tn = t + self.dt;
                 // the command at the servo input at the sample instant
                 let held = match self.queue.front() {

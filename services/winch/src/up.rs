@@ -73,34 +73,34 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
     crate::clean::before_run();
     let text = std::fs::read_to_string(&a.config)
         .map_err(|e| format!("{}: cannot read: {e}", a.config.display()))?;
-    let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-        format!(
-            "{}: {}",
-            a.config.display(),
-            e.to_string().replace('\n', " ")
-        )
-    })?;
-    let section = doc
-        .get_mut("deployment")
-        .and_then(|d| d.as_table_mut())
-        .ok_or_else(|| format!("{}: missing table [deployment]", a.config.display()))?;
+    let mut overrides: Vec<(&str, &str, toml::Value)> = Vec::new();
     if a.lockstep {
-        section.insert("mode".into(), "lockstep".into());
+        overrides.push(("deployment", "mode", "lockstep".into()));
     }
     if a.realtime {
-        section.insert("mode".into(), "realtime".into());
+        overrides.push(("deployment", "mode", "realtime".into()));
     }
     if let Some(s) = a.seed {
         let s = i64::try_from(s).map_err(|_| format!("--seed {s} is too large"))?;
-        section.insert("seed".into(), s.into());
+        overrides.push(("deployment", "seed", s.into()));
     }
     if let Some(d) = a.duration {
-        section.insert("duration_s".into(), d.into());
+        overrides.push(("deployment", "duration_s", d.into()));
     }
-    let effective =
-        toml::to_string(&doc).map_err(|e| format!("cannot write the deployment: {e}"))?;
-    let dep = runtime::Deployment::parse(&effective, &a.config.display().to_string())
-        .map_err(|e| e.to_string())?;
+    let (dep, effective) = runtime::Deployment::parse_with_overrides(
+        &text,
+        &a.config.display().to_string(),
+        &overrides,
+    )
+    .map_err(|e| match (&e, a.duration) {
+        // an override's error names its option
+        (runtime::DeploymentError::Invalid { key, reason, .. }, Some(d))
+            if key == "deployment.duration_s" =>
+        {
+            format!("--duration {d}: {reason}")
+        }
+        _ => e.to_string(),
+    })?;
     let name = dep.deployment.name.clone();
     let unique = format!(
         "{}-{}",
