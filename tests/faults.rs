@@ -347,3 +347,61 @@ fn bad_deployments_and_options_are_one_line_at_the_users_line_or_key() {
     let e = one_line_error(&sb, &["swap", "controller", "--winch", "0"]);
     assert!(e.contains("swap controller: only the estimator"), "{e}");
 }
+
+#[test]
+fn a_run_whose_estimator_hung_and_controller_crashed_replays_bit_for_bit() {
+    let sb = Sandbox::new("fault_replay_restart");
+    let cfg = deployment(
+        &sb,
+        "d.toml",
+        &[
+            ("duration_s = 30.0", "duration_s = 6.0"),
+            (
+                "[servo_driver]",
+                "[supervisor.services.estimator]\nheartbeat_deadline_ms = 300\n\n[servo_driver]",
+            ),
+        ],
+    );
+    let log = sb.path("run.wlog");
+    let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
+    let s = sb
+        .wait_status(Duration::from_secs(20), all_running)
+        .expect("the deployment runs");
+    std::thread::sleep(Duration::from_millis(800));
+    // the estimator hangs (killed and restarted), the controller crashes (restarted)
+    signal(pid_of(&s, "estimator[0]").unwrap(), libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(1200));
+    let s = sb.status().unwrap();
+    signal(pid_of(&s, "winch-controller[0]").unwrap(), libc::SIGKILL);
+    let (ok, out) = finish(child);
+    assert!(ok, "{out}");
+    let s = sb.status().unwrap();
+    for label in ["estimator[0]", "winch-controller[0]"] {
+        let p = s.processes.iter().find(|p| p.label == label).unwrap();
+        assert!(p.restarts >= 1, "{label} was not restarted: {s:?}");
+    }
+    // the restarted processes' first outputs say they started afresh
+    let run = record::runlog::read(&log).unwrap();
+    let cold_estimates = run
+        .entries
+        .iter()
+        .filter(|e| matches!(e, msgs::LogEntry::Estimate(0, m) if m.cold == 1))
+        .count();
+    let cold_commands = run
+        .entries
+        .iter()
+        .filter(|e| matches!(e, msgs::LogEntry::ServoCmd(0, c) if c.cold == 1))
+        .count();
+    assert!(
+        cold_estimates >= 2 && cold_commands >= 2,
+        "{cold_estimates} {cold_commands}"
+    );
+    let out = sb.winch(&["replay", log.to_str().unwrap(), "--check"]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
+}

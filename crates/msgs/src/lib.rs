@@ -156,8 +156,12 @@ pub struct EstimateMsg {
     pub monitored_beta_m: [f64; 4],
     /// 1 when the predictor is warm.
     pub warm: u8,
+    /// 1 on the first estimate of a process that started without the state of one
+    /// before it (a restart after a crash or hang): a replay starts its estimator
+    /// afresh there, as the run did.
+    pub cold: u8,
     /// Padding.
-    pub _pad: [u8; 3],
+    pub _pad: [u8; 2],
     /// When the estimator sent it, after cycle k's release [µs].
     pub sent_us: f32,
 }
@@ -188,7 +192,8 @@ impl EstimateMsg {
             monitored_theta_0: e.monitored_theta_0,
             monitored_beta_m: e.monitored_beta_m,
             warm: e.warm as u8,
-            _pad: [0; 3],
+            cold: 0,
+            _pad: [0; 2],
             sent_us: 0.0,
         }
     }
@@ -231,8 +236,11 @@ pub struct ServoCmd {
     pub theta_c: f64,
     /// 1 if the controller held its last command instead of computing one.
     pub held: u8,
+    /// 1 on the first command of a process that started afresh (a restart): a
+    /// replay starts its controller afresh there, as the run did.
+    pub cold: u8,
     /// Padding.
-    pub _pad: [u8; 3],
+    pub _pad: [u8; 2],
     /// When the controller sent it, after cycle k's release [µs].
     pub sent_us: f32,
 }
@@ -387,7 +395,7 @@ pub struct TruthMsg {
 /// In a replay, which inputs a process consumes for cycle `stamp` (`winch/i/plan/...`):
 /// the stamps its recorded output names.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("winch::Plan.v2")]
+#[type_name("winch::Plan.v3")]
 #[repr(C)]
 pub struct Plan {
     /// Cycle k of the output.
@@ -401,6 +409,11 @@ pub struct Plan {
     /// Estimator: the generation the recorded output carries (a hot swap raised it
     /// during the run); 0: the process's own.
     pub generation: u64,
+    /// 1: the recorded output is the first of a process that started afresh (its
+    /// `cold`): the replayed process starts afresh before this cycle.
+    pub cold: u8,
+    /// Padding.
+    pub _pad: [u8; 7],
 }
 
 /// The hot-swap handshake of a winch's estimators (`winch/i/estimator_swap`).
@@ -860,7 +873,8 @@ field_diff!(EstimateMsg {
     monitored_k_theta_r,
     monitored_theta_0,
     monitored_beta_m,
-    warm
+    warm,
+    cold
 });
 field_diff!(ServoCmd {
     stamp,
@@ -869,5 +883,6 @@ field_diff!(ServoCmd {
     estimate_stamp,
     estimate_generation,
     theta_c,
-    held
+    held,
+    cold
 });

@@ -95,6 +95,8 @@ fn run() -> Result<(), Fatal> {
     // the new one publishes, and since when
     let mut announced = !(svc.args.takeover && generation > 1);
     let mut quiet_from: Option<(u64, Instant)> = None;
+    // no estimate sent yet, and no state taken over: the first is a fresh process's
+    let mut fresh = true;
     svc.beat(msgs::NO_STAMP, 0);
     while !svc.stopping() && !done {
         // realtime: the sample only (the cycle's target force is taken as it is);
@@ -150,6 +152,7 @@ fn run() -> Result<(), Fatal> {
                     let _ = std::fs::remove_file(&path);
                     next = m.stamp + 1;
                     waiting_since = None;
+                    fresh = false;
                     tracing::info!(
                         "winch {i}: generation {generation} took the state of generation {} after cycle {}",
                         m.from_generation,
@@ -208,14 +211,20 @@ fn run() -> Result<(), Fatal> {
                 else {
                     break;
                 };
+                if p.cold == 1 {
+                    // the recorded process started afresh here (a restart): so does this
+                    estimator = control::Estimator::new(svc.deployment.scenario().estimator)
+                        .map_err(|e| err(e.to_string()))?;
+                }
                 let e = estimator.step(&s.sample(), f.target_at_sample(s.stamp));
                 let g = if p.generation > 0 {
                     p.generation
                 } else {
                     generation
                 };
-                out.send(&EstimateMsg::new(p.stamp, s.stamp, f.stamp, g, &e))
-                    .map_err(err)?;
+                let mut m = EstimateMsg::new(p.stamp, s.stamp, f.stamp, g, &e);
+                m.cold = p.cold;
+                out.send(&m).map_err(err)?;
                 next = p.stamp + 1;
                 done = p.stamp >= last_cycle;
             }
@@ -238,6 +247,7 @@ fn run() -> Result<(), Fatal> {
             if quiet_from.is_none_or(|(q, _)| k < q) {
                 let mut m = EstimateMsg::new(k, s.stamp, f.stamp, generation, &e);
                 m.sent_us = svc.sent_us(k);
+                m.cold = std::mem::take(&mut fresh) as u8;
                 out.send(&m).map_err(err)?;
             }
             next = k + 1;

@@ -85,6 +85,8 @@ fn run() -> Result<(), Fatal> {
     let mut last_force: Option<ForceCmd> = None;
     let mut last_estimate: Option<EstimateMsg> = None;
     let mut generation = 0u64;
+    // no command sent yet: the first is a fresh process's
+    let mut fresh = true;
     svc.beat(NO_STAMP, 0);
     while !svc.stopping() && !done {
         // realtime: at the latest when the cycle under way gives up on its estimate
@@ -129,6 +131,14 @@ fn run() -> Result<(), Fatal> {
                 let Some(p) = p_box.first_from(next) else {
                     break;
                 };
+                // the recorded process started afresh here (a restart): so does this
+                fresh = p.cold == 1;
+                if fresh {
+                    controller = control::Controller::new(scen.controller)
+                        .map_err(|e| Fatal(format!("{name}: {e}")))?;
+                    force = control::ForceFallback::new(safety, td);
+                    (last_force, last_estimate) = (None, None);
+                }
                 let e = match p.estimate_stamp {
                     NO_STAMP => None,
                     k => match e_box.get(k).or(last_estimate.filter(|e| e.stamp == k)) {
@@ -218,10 +228,12 @@ fn run() -> Result<(), Fatal> {
                     .unwrap_or(e.map_or(0, |e| e.generation)),
                 theta_c,
                 held: was_held as u8,
-                _pad: [0; 3],
+                cold: fresh as u8,
+                _pad: [0; 2],
                 sent_us,
             })
             .map_err(err)?;
+            fresh = false;
             gate.arrive(k, on_bus);
             if last_force.is_none_or(|l| f.stamp > l.stamp) {
                 last_force = Some(f);

@@ -204,12 +204,25 @@ fn replay(
                 sensor_pub.send(m)?;
                 sent_s = Some(ks);
             }
-            for (&kf, m) in s.forces.range(sent_f.map_or(0, |x| x + 1)..=k) {
+            let want_e = s.estimates.get(&k);
+            let want_c = s.commands.get(&k);
+            // a process started after the force of its cycle went out (a restart)
+            // took the first one after it: that one goes out too
+            let last_f = want_e
+                .map(|e| e.force_stamp)
+                .into_iter()
+                .chain(want_c.map(|c| c.force_stamp))
+                .filter(|&f| f != msgs::NO_STAMP)
+                .fold(k, u64::max);
+            let from_f = sent_f.map_or(0, |x| x + 1);
+            let to_send = match from_f <= last_f {
+                true => s.forces.range(from_f..=last_f),
+                false => s.forces.range(0..0),
+            };
+            for (&kf, m) in to_send {
                 force_pub.send(m)?;
                 sent_f = Some(kf);
             }
-            let want_e = s.estimates.get(&k);
-            let want_c = s.commands.get(&k);
             if let Some(e) = want_e {
                 est_plan.send(&Plan {
                     stamp: k,
@@ -217,6 +230,8 @@ fn replay(
                     force_stamp: e.force_stamp,
                     estimate_stamp: msgs::NO_STAMP,
                     generation: e.generation,
+                    cold: e.cold,
+                    _pad: [0; 7],
                 })?;
             }
             if let Some(c) = want_c {
@@ -226,6 +241,8 @@ fn replay(
                     force_stamp: c.force_stamp,
                     estimate_stamp: c.estimate_stamp,
                     generation: c.estimate_generation,
+                    cold: c.cold,
+                    _pad: [0; 7],
                 })?;
             }
             let (mut got_e, mut got_c) = (want_e.is_none(), want_c.is_none());
