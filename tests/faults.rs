@@ -343,6 +343,13 @@ fn bad_deployments_and_options_are_one_line_at_the_users_line_or_key() {
     }
     // refused before anything was written
     assert!(!sb.path("x.wlog").exists());
+    // a replay against a deployment without the log's winches says so, up front
+    let lab_cfg = e2e::deployment_from(&sb, "lab.toml", "lab.toml", &[]);
+    let lab_log = sb.path("lab.wlog");
+    sb.up(&lab_cfg, &lab_log, &["--lockstep", "--duration", "0.5"]);
+    let lab_log = lab_log.display().to_string();
+    let e = one_line_error(&sb, &["replay", &lab_log, "--check", "--config", &single]);
+    assert!(e.contains("1 winch(es)") && e.contains("has 4"), "{e}");
     // a command that cannot be swapped is named as given
     let e = one_line_error(&sb, &["swap", "controller", "--winch", "0"]);
     assert!(e.contains("swap controller: only the estimator"), "{e}");

@@ -68,8 +68,13 @@ pub fn run(a: &ReplayArgs) -> Result<(), String> {
         }
         None => log.deployment.clone(),
     };
-    runtime::Deployment::parse(&deployment_text, "the replayed deployment")
-        .map_err(|e| e.to_string())?;
+    let origin = a
+        .config
+        .as_ref()
+        .map_or("the recorded deployment".to_string(), |p| {
+            p.display().to_string()
+        });
+    let dep = runtime::Deployment::parse(&deployment_text, &origin).map_err(|e| e.to_string())?;
     let mut streams: BTreeMap<u8, Streams> = BTreeMap::new();
     for e in &log.entries {
         match *e {
@@ -96,6 +101,25 @@ pub fn run(a: &ReplayArgs) -> Result<(), String> {
             "{}: no estimator or controller outputs to replay",
             a.file.display()
         ));
+    }
+    // another deployment must have the log's winches and rate
+    let logged = streams.keys().max().map_or(0, |&w| w as usize + 1);
+    if dep.winches() < logged {
+        return Err(format!(
+            "{origin}: {} winch(es), the log {} has {logged}; a replay needs a deployment with the log's winches (without --config it takes the recorded one)",
+            dep.winches(),
+            a.file.display()
+        ));
+    }
+    if let Ok(rec) = runtime::Deployment::parse(&log.deployment, "the recorded deployment") {
+        if rec.deployment.rate_hz != dep.deployment.rate_hz {
+            return Err(format!(
+                "{origin}: rate_hz = {} Hz, the log {} ran at {} Hz; a replay needs the log's rate",
+                dep.deployment.rate_hz,
+                a.file.display(),
+                rec.deployment.rate_hz
+            ));
+        }
     }
     // a private namespace, and the deployment beside it
     let unique = format!("{}", std::process::id());
