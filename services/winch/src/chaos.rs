@@ -148,7 +148,10 @@ pub fn run(a: &ChaosArgs) -> Result<(), String> {
         return Err(format!("{}: exists; give another --out", log.display()));
     }
     let me = std::env::current_exe().map_err(|e| format!("cannot find winch: {e}"))?;
-    let mut child = std::process::Command::new(me)
+    let mut cmd = std::process::Command::new(me);
+    // a chaos run that dies takes its deployment with it
+    runtime::signals::dies_with_parent(&mut cmd);
+    let mut child = cmd
         .arg("up")
         .arg(&a.config)
         .args(["--realtime", "--duration", &a.duration.to_string()])

@@ -164,7 +164,10 @@ fn replay(
             ),
             ("winch-controller", vec![]),
         ] {
-            let child = Command::new(crate::up::sibling(bin)?)
+            let mut cmd = Command::new(crate::up::sibling(bin)?);
+            // a replay that dies takes its processes with it
+            runtime::signals::dies_with_parent(&mut cmd);
+            let child = cmd
                 .args([
                     "--config",
                     &dep_file.display().to_string(),
