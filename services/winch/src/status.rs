@@ -46,10 +46,6 @@ pub fn rate_hz(run_dir: &Path) -> Result<f64, String> {
     Ok(d.deployment.rate_hz)
 }
 
-fn pid_alive(pid: u32) -> bool {
-    Path::new(&format!("/proc/{pid}")).exists()
-}
-
 /// The run directories of deployments running on this machine.
 pub fn running() -> Vec<PathBuf> {
     let Ok(dir) = std::fs::read_dir(std::env::temp_dir()) else {
@@ -63,7 +59,7 @@ pub fn running() -> Vec<PathBuf> {
                 .and_then(|n| n.to_str())
                 .is_some_and(|n| n.starts_with("winch-run-"))
         })
-        .filter(|p| read(p).is_ok_and(|s| s.running && pid_alive(s.supervisor_pid)))
+        .filter(|p| read(p).is_ok_and(|s| s.running && runtime::signals::alive(s.supervisor_pid)))
         .collect();
     v.sort();
     v
