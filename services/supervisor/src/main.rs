@@ -1,9 +1,11 @@
-//! supervisor: starts the deployment's processes in order, each once the one before it
-//! is ready (its first heartbeat); restarts one that exits or hangs as its policy in
+//! supervisor: starts the deployment's processes in three waves, each once the one
+//! before it is ready (their first heartbeats): what only listens before the first
+//! tick, the outer loop, the master; restarts one that exits or hangs as its policy in
 //! `[supervisor]` says (on-failure / always / never, at most so many restarts in a
 //! window, exponential backoff, startup timeout, heartbeat deadline), cleaning the
 //! stale iceoryx2 resources of the dead process before its successor starts; stops
-//! them in reverse order when the run ends or on Ctrl-C. With `WINCH_RUN_DIR` set it
+//! them all at once (SIGTERM to each process group) when the run ends, on Ctrl-C,
+//! SIGTERM or SIGHUP, or when `winch` dies; a process it started dies with it. With `WINCH_RUN_DIR` set it
 //! keeps `status.json` there for `winch status` and `winch top`.
 //!
 //! `supervisor --config FILE [--log FILE]`; exits 0 when the master (fake-hardware)
@@ -179,6 +181,57 @@ fn take_beats(procs: &mut [Proc], beats: &Sub<Heartbeat>) -> Result<(), Fatal> {
         }
     }
     Ok(())
+}
+
+/// Starts the processes `wave` of `procs` at once and waits until each is ready
+/// (its first heartbeat); on failure, which one failed and why.
+fn start_wave(
+    dir: &Path,
+    procs: &mut [Proc],
+    wave: &[usize],
+    beats: &Sub<Heartbeat>,
+) -> Result<(), (usize, Fatal)> {
+    for &i in wave {
+        spawn(dir, &mut procs[i]).map_err(|e| (i, e))?;
+    }
+    loop {
+        take_beats(procs, beats).map_err(|e| (wave[0], e))?;
+        let mut ready = true;
+        for &i in wave {
+            let p = &mut procs[i];
+            if p.state == ProcState::Running {
+                continue;
+            }
+            ready = false;
+            let timeout = Duration::from_millis(p.budget.policy().startup_timeout_ms);
+            if let Some(Ok(Some(status))) = p.child.as_mut().map(|c| c.try_wait()) {
+                let why = format!(
+                    "supervisor: {} exited during start-up ({status})",
+                    p.label()
+                );
+                return Err((i, Fatal(why)));
+            }
+            if p.started.elapsed() > timeout {
+                let why = format!(
+                    "supervisor: {} sent no heartbeat within {} ms of starting (startup_timeout_ms)",
+                    p.label(),
+                    timeout.as_millis()
+                );
+                return Err((i, Fatal(why)));
+            }
+        }
+        if ready {
+            return Ok(());
+        }
+        if let Some(sig) = runtime::signals::received() {
+            let why = format!(
+                "supervisor: interrupted during start-up by {}",
+                runtime::signals::name(sig)
+            );
+            return Err((wave[0], Fatal(why)));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 /// Kills a process and what it started (its process group), and reaps it.
@@ -391,39 +444,14 @@ fn run() -> Result<(), Fatal> {
     if cleaned > 0 {
         tracing::info!("removed {cleaned} dead nodes before start");
     }
-    // ordered start: each process once the one before it is ready
-    for i in 0..procs.len() {
-        let started = spawn(&dir, &mut procs[i]).and_then(|_| {
-            let timeout = Duration::from_millis(procs[i].budget.policy().startup_timeout_ms);
-            loop {
-                take_beats(&mut procs, &beats)?;
-                let p = &mut procs[i];
-                if p.state == ProcState::Running {
-                    return Ok(());
-                }
-                if let Some(Ok(Some(status))) = p.child.as_mut().map(|c| c.try_wait()) {
-                    return Err(Fatal(format!(
-                        "supervisor: {} exited during start-up ({status})",
-                        p.label()
-                    )));
-                }
-                if p.started.elapsed() > timeout {
-                    return Err(Fatal(format!(
-                        "supervisor: {} sent no heartbeat within {} ms of starting (startup_timeout_ms)",
-                        p.label(),
-                        timeout.as_millis()
-                    )));
-                }
-                if let Some(sig) = stopping() {
-                    return Err(Fatal(format!(
-                        "supervisor: interrupted during start-up by {}",
-                        runtime::signals::name(sig)
-                    )));
-                }
-                std::thread::sleep(Duration::from_millis(2));
-            }
-        });
-        if let Err(e) = started {
+    // the start in waves, each once the one before it is ready: everything that
+    // only listens before the first tick at once; then the outer loop, which may send
+    // a trajectory's targets ahead; then the master
+    let outer = procs.iter().position(|p| p.kind == ServiceKind::OuterLoop);
+    let first: Vec<usize> = (0..master).filter(|&i| Some(i) != outer).collect();
+    let waves = [first, outer.into_iter().collect(), vec![master]];
+    for wave in &waves {
+        if let Err((i, e)) = start_wave(&dir, &mut procs, wave, &beats) {
             terminate(&mut procs);
             if let Some(d) = &run_dir {
                 // the error is the supervisor's last line: the status has it too
