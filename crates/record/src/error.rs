@@ -57,9 +57,31 @@ pub enum RecordError {
         /// The file.
         path: String,
     },
+    /// The path is the log of another run (a logger refuses to add a segment to it).
+    #[error("{path}: {why}")]
+    Taken {
+        /// The file.
+        path: String,
+        /// Whose log it is.
+        why: String,
+    },
     /// A value could not be encoded, or its encoding exceeds [`crate::MAX_FRAME_LEN`].
     #[error("cannot encode log frame: {0}")]
     Encode(String),
+}
+
+impl RecordError {
+    /// Whether the operating system refused a write because the disk (or the user's
+    /// quota) is full: retrying, or a restarted writer, would fail the same way.
+    pub fn is_disk_full(&self) -> bool {
+        match self {
+            RecordError::Io { source, .. } => matches!(
+                source.kind(),
+                std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded
+            ),
+            _ => false,
+        }
+    }
 }
 
 /// Damage found while iterating a log's data frames. Display is one line naming the

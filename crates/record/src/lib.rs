@@ -6,14 +6,14 @@
 //! * [`LogReader`] opens one, checks its header, and iterates its frames
 //!   ([`LogReader::frames`]) or summarises them ([`LogReader::summary`]).
 //!
-//! # Format, byte for byte (version 1)
+//! # Format, byte for byte (version 2)
 //!
 //! All integers of the framing are little endian.
 //!
 //! | offset | size | content |
 //! |---|---|---|
 //! | 0 | 8 | magic: the ASCII bytes `WINCHLOG` |
-//! | 8 | 4 | format version, `u32` ([`FORMAT_VERSION`] = 1) |
+//! | 8 | 4 | format version, `u32` ([`FORMAT_VERSION`] = 2) |
 //! | 12 | 8 + n | the header frame; its payload is a [`LogHeader`] |
 //! | 20 + n | … | data frames, one per [`LogWriter::append`], back to back to the end of the file |
 //!
@@ -41,9 +41,18 @@
 //! `HashMap` makes the bytes depend on its iteration order. Only the private `codec`
 //! module names bincode.
 //!
-//! The header's `wall_clock_unix_ms` is the one field a comparison of two runs skips
-//! ([`LogHeader::eq_ignoring_wall_clock`], [`LogReader::same_run_as`]); a lockstep run
-//! writes 0 there, so two lockstep logs of the same run are byte-for-byte identical.
+//! The header's `wall_clock_unix_ms` and `run` are the fields a comparison of two runs
+//! skips ([`LogHeader::eq_ignoring_wall_clock`], [`LogReader::same_run_as`]); a lockstep
+//! run writes 0 in the first and a `run` made of its deployment, seed and mode only, so
+//! two lockstep logs of the same run are byte-for-byte identical.
+//!
+//! # A run's segments
+//!
+//! A restarted logger writes the next segment beside the first file (`run.wlog`,
+//! `run.1.wlog`, … [`runlog::segment_path`]); every segment's header carries the run's
+//! identity (`run`, copied from segment 0) and its number, and a reader takes only the
+//! segments of segment 0's run ([`runlog::run_files`]): a stale or foreign file beside
+//! it is skipped with a note, never merged.
 //!
 //! # Reading damaged logs
 //!
@@ -99,13 +108,13 @@ use serde::{Deserialize, Serialize};
 
 pub use error::{Damage, RecordError};
 pub use reader::{Frame, Frames, LogReader, Summary, TornTail};
-pub use writer::LogWriter;
+pub use writer::{reserve, LogWriter};
 
 /// The 8 bytes every log starts with.
 pub const MAGIC: &[u8; 8] = b"WINCHLOG";
 
 /// The format version this crate writes and reads (bytes 8..12 of a log).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Largest payload of one frame, in bytes (16 MiB). A larger length is damage.
 pub const MAX_FRAME_LEN: u32 = 16 * 1024 * 1024;
@@ -137,6 +146,9 @@ pub struct LogHeader {
     /// 0 for the first file of a run; the logger starts a new segment (file) when it
     /// restarts, numbered on.
     pub segment: u32,
+    /// The run's identity, the same in each of its segments ([`LogHeader::identify`]):
+    /// a reader merges only the segments of one run.
+    pub run: u64,
     /// Wall-clock time the file was started, ms since the Unix epoch; 0 in lockstep
     /// runs. The one field a comparison of two logs skips.
     pub wall_clock_unix_ms: u64,
@@ -163,15 +175,60 @@ impl LogHeader {
             mode: mode.to_string(),
             services: Vec::new(),
             segment: 0,
+            run: 0,
             wall_clock_unix_ms: 0,
         }
     }
 
-    /// Equality of every field except `wall_clock_unix_ms`.
+    /// Sets `run`, the identity of a new run: a hash of the deployment text and name,
+    /// the seed, the mode and `nonce`. A lockstep run passes 0 as its nonce (its log
+    /// is a function of the deployment and seed, byte for byte); a realtime run
+    /// something of its own start (its wall clock and process id).
+    pub fn identify(&mut self, nonce: u64) {
+        let mut h = Fnv64::new();
+        for part in [
+            self.deployment.as_bytes(),
+            self.deployment_name.as_bytes(),
+            self.mode.as_bytes(),
+        ] {
+            h.write(&(part.len() as u64).to_le_bytes());
+            h.write(part);
+        }
+        h.write(&self.seed.to_le_bytes());
+        h.write(&nonce.to_le_bytes());
+        self.run = h.0;
+    }
+
+    /// Equality of every field except `wall_clock_unix_ms` and `run` (the fields that
+    /// differ between two realtime runs of the same deployment and seed).
     pub fn eq_ignoring_wall_clock(&self, other: &LogHeader) -> bool {
         LogHeader {
             wall_clock_unix_ms: other.wall_clock_unix_ms,
+            run: other.run,
             ..self.clone()
         } == *other
+    }
+
+    /// What a note about this log says it is: `deployment NAME, MODE, seed S, run R`.
+    pub fn describe(&self) -> String {
+        format!(
+            "deployment {}, {}, seed {}, run {:016x}",
+            self.deployment_name, self.mode, self.seed, self.run
+        )
+    }
+}
+
+/// FNV-1a, 64 bits: a stable hash (the standard library's may change between builds).
+struct Fnv64(u64);
+
+impl Fnv64 {
+    fn new() -> Self {
+        Fnv64(0xcbf2_9ce4_8422_2325)
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = (self.0 ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
+        }
     }
 }

@@ -65,6 +65,32 @@ impl LogReader {
         Self::from_bytes_named(bytes, name)
     }
 
+    /// Reads and checks only the preamble and the header frame of the log at `path`
+    /// (a long log is not read whole); the errors are [`LogReader::open`]'s.
+    pub fn read_header(path: &Path) -> Result<LogHeader, RecordError> {
+        let name = path.display().to_string();
+        let io = |source| RecordError::Io {
+            path: name.clone(),
+            source,
+        };
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let mut bytes = Vec::new();
+        let head = (PREAMBLE_LEN + FRAME_HEADER_LEN) as u64;
+        file.by_ref()
+            .take(head)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() as u64 == head {
+            let len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]);
+            if len <= crate::MAX_FRAME_LEN {
+                file.take(u64::from(len))
+                    .read_to_end(&mut bytes)
+                    .map_err(io)?;
+            }
+        }
+        Self::from_bytes_named(bytes, name).map(|r| r.header)
+    }
+
     /// Reads a log from any reader to its end; `name` is what errors call it.
     pub fn from_reader<R: Read>(mut r: R, name: &str) -> Result<Self, RecordError> {
         let mut bytes = Vec::new();

@@ -3,11 +3,11 @@
 //! `winch log info` prints.
 
 use crate::timing::{LateStages, Stage};
-use crate::{Damage, LogReader, RecordError};
+use crate::{Damage, LogHeader, LogReader, RecordError};
 use msgs::LogEntry;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One cycle of one winch.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -52,25 +52,17 @@ pub struct RunLog {
     pub torn_tail: Option<u64>,
     /// Size in bytes.
     pub bytes: u64,
+    /// What [`read_run`] did not read: skipped segment files, damaged frames and
+    /// torn tails, one line each naming the file (and byte offset).
+    pub notes: Vec<String>,
 }
 
 /// Reads a run log, tolerant of damage.
 pub fn read(path: &Path) -> Result<RunLog, RecordError> {
     let r = LogReader::open(path)?;
-    let h = r.header().clone();
     let mut log = RunLog {
-        name: h.deployment_name,
-        deployment: h.deployment,
-        mode: h.mode,
-        seed: h.seed,
-        segment: h.segment,
-        services: h
-            .services
-            .into_iter()
-            .map(|s| (s.name, s.version))
-            .collect(),
         bytes: r.bytes().len() as u64,
-        ..RunLog::default()
+        ..RunLog::of_header(r.header())
     };
     let mut frames = r.frames::<LogEntry>();
     for f in frames.by_ref() {
@@ -88,7 +80,7 @@ pub fn read(path: &Path) -> Result<RunLog, RecordError> {
 
 /// The file of segment `seg` of the run log `path`: `run.wlog` itself for 0, then
 /// `run.1.wlog`, `run.2.wlog`… (a restarted logger writes the next one).
-pub fn segment_path(path: &Path, seg: u32) -> std::path::PathBuf {
+pub fn segment_path(path: &Path, seg: u32) -> PathBuf {
     if seg == 0 {
         return path.to_path_buf();
     }
@@ -102,39 +94,283 @@ pub fn segment_path(path: &Path, seg: u32) -> std::path::PathBuf {
     path.with_file_name(file)
 }
 
-/// The segment files of a run that exist, in order.
-pub fn segment_paths(path: &Path) -> Vec<std::path::PathBuf> {
-    (0..)
-        .map(|s| segment_path(path, s))
-        .take_while(|p| p.exists())
-        .collect()
+/// Files beside `path` named as its later segments (`run.N.wlog`, N ≥ 1), in
+/// number order: a new run at `path` must find none (they would be an earlier run's).
+pub fn segments_beside(path: &Path) -> Vec<PathBuf> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string());
+    let ext = path.extension().map(|e| e.to_string_lossy().to_string());
+    let mut found: Vec<(u32, PathBuf)> = entries
+        .filter_map(Result::ok)
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let rest = name.strip_prefix(stem.as_deref()?)?.strip_prefix('.')?;
+            let num = match &ext {
+                Some(x) => rest.strip_suffix(x.as_str())?.strip_suffix('.')?,
+                None => rest,
+            };
+            let n: u32 = num.parse().ok().filter(|n| *n > 0)?;
+            (segment_path(path, n).file_name()? == e.file_name())
+                .then(|| (n, path.with_file_name(&name)))
+        })
+        .collect();
+    found.sort();
+    found.into_iter().map(|(_, p)| p).collect()
 }
 
-/// A whole run: every segment read and merged in cycle order, and the logger's own
-/// outages, the cycles between one segment's last and the next one's first.
-pub fn read_run(path: &Path) -> Result<(RunLog, Vec<(u64, u64)>), RecordError> {
-    let mut merged = read(path)?;
-    let mut outages = Vec::new();
-    let mut last = merged.span().map(|s| s.last);
-    for p in segment_paths(path).iter().skip(1) {
-        let seg = read(p)?;
-        let span = seg.span();
-        if let (Some(l), Some(s)) = (last, &span) {
-            if s.first > l + 1 {
-                outages.push((l + 1, s.first - 1));
+/// The files of a run: its segment 0 and the later segments of the same run, in
+/// order, and a line for each file beside them that is not read.
+#[derive(Clone, Debug)]
+pub struct RunFiles {
+    /// Segment 0's header.
+    pub header: LogHeader,
+    /// The run's segment files, segment 0 first.
+    pub segments: Vec<PathBuf>,
+    /// One line per segment file skipped: which and why (`skipped FILE: …`).
+    pub skipped: Vec<String>,
+}
+
+/// The segments of the run logged at `path` (its segment 0). A later segment file is
+/// taken only if its header carries segment 0's run identity and its own number; an
+/// empty file (a logger that could not write even its header), a damaged header or a
+/// stale segment of another run is skipped with a line in [`RunFiles::skipped`].
+/// Fails only when segment 0 itself cannot be read.
+pub fn run_files(path: &Path) -> Result<RunFiles, RecordError> {
+    let header = LogReader::read_header(path)?;
+    let mut files = RunFiles {
+        header,
+        segments: vec![path.to_path_buf()],
+        skipped: Vec::new(),
+    };
+    for n in 1.. {
+        let p = segment_path(path, n);
+        let Ok(meta) = std::fs::metadata(&p) else {
+            break;
+        };
+        let why = if meta.len() == 0 {
+            format!(
+                "skipped {}: empty (its logger could not write even the header)",
+                p.display()
+            )
+        } else {
+            match LogReader::read_header(&p) {
+                Err(e) => format!("skipped {e}"),
+                Ok(h) if h.run != files.header.run => format!(
+                    "skipped {}: a segment of another run ({}), not of {} ({})",
+                    p.display(),
+                    h.describe(),
+                    path.display(),
+                    files.header.describe()
+                ),
+                Ok(h) if h.segment != n => format!(
+                    "skipped {}: its header says segment {}, not {n}",
+                    p.display(),
+                    h.segment
+                ),
+                Ok(_) => {
+                    files.segments.push(p);
+                    continue;
+                }
+            }
+        };
+        files.skipped.push(why);
+    }
+    Ok(files)
+}
+
+/// Where a logger of the run described by `header` writes: segment 0 when `path` is
+/// free or reserved (empty; [`crate::reserve`]), with no identity yet (`None`: the
+/// logger makes one, [`LogHeader::identify`]); else the next free segment number of
+/// the run segment 0 is of, and that run's identity (`Some`), which the new segment
+/// carries. A segment 0 of another deployment, seed or mode is refused
+/// ([`RecordError::Taken`]).
+pub fn next_segment(
+    path: &Path,
+    header: &LogHeader,
+) -> Result<(PathBuf, u32, Option<u64>), RecordError> {
+    if std::fs::metadata(path).map_or(true, |m| m.len() == 0) {
+        return Ok((path.to_path_buf(), 0, None));
+    }
+    let first = LogReader::read_header(path)?;
+    let same = first.deployment == header.deployment
+        && first.deployment_name == header.deployment_name
+        && first.seed == header.seed
+        && first.mode == header.mode;
+    if !same {
+        return Err(RecordError::Taken {
+            path: path.display().to_string(),
+            why: format!(
+                "the log of another run ({}); refusing to add a segment to it",
+                first.describe()
+            ),
+        });
+    }
+    let n = (1..)
+        .find(|&n| !segment_path(path, n).exists())
+        .unwrap_or(u32::MAX);
+    Ok((segment_path(path, n), n, Some(first.run)))
+}
+
+/// What reading one segment found besides its entries.
+#[derive(Clone, Debug)]
+pub struct SegmentRead {
+    /// The file.
+    pub path: PathBuf,
+    /// Its segment number.
+    pub segment: u32,
+    /// Its size in bytes.
+    pub bytes: u64,
+    /// Good frames.
+    pub frames: u64,
+    /// First and last cycle of its ticks.
+    pub cycles: Option<(u64, u64)>,
+    /// Damaged or undecodable frames.
+    pub damaged: Vec<Damage>,
+    /// Where its torn tail starts, if it ends inside a frame.
+    pub torn_tail: Option<u64>,
+    /// The earliest cycle its first damaged frame may be of: the cycle of the last
+    /// good frame before it (the logger writes cycles in order; 0 when none is).
+    pub damage_from: Option<u64>,
+}
+
+impl SegmentRead {
+    /// One line per thing of this segment a reader could not read (damaged frames,
+    /// the torn tail), naming the file and the byte offsets.
+    pub fn notes(&self) -> Vec<String> {
+        let file = self.path.display();
+        let mut out = Vec::new();
+        const SHOWN: usize = 5;
+        match self.damaged.len() {
+            0 => {}
+            n if n <= SHOWN => out.extend(self.damaged.iter().map(|d| format!("{file}: {d}"))),
+            n => {
+                let at: Vec<String> = self.damaged[..SHOWN]
+                    .iter()
+                    .map(|d| d.offset().to_string())
+                    .collect();
+                out.push(format!(
+                    "{file}: {n} damaged frames skipped, at bytes {} and {} more",
+                    at.join(", "),
+                    n - SHOWN
+                ));
             }
         }
-        last = span.map(|s| s.last).or(last);
-        merged.entries.extend(seg.entries);
-        merged.damaged.extend(seg.damaged);
-        merged.torn_tail = merged.torn_tail.or(seg.torn_tail);
-        merged.bytes += seg.bytes;
+        if let Some(o) = self.torn_tail {
+            out.push(format!(
+                "{file}: ends inside the frame at byte {o} (torn tail): that partial frame is not read"
+            ));
+        }
+        out
     }
+}
+
+/// Streams every entry of the run's segments, in file order, one segment in memory
+/// at a time: `take(segment index, entry)`. Returns what each segment held.
+pub fn for_each_entry(
+    files: &RunFiles,
+    mut take: impl FnMut(usize, &LogEntry),
+) -> Result<Vec<SegmentRead>, RecordError> {
+    let mut out = Vec::with_capacity(files.segments.len());
+    for (i, p) in files.segments.iter().enumerate() {
+        let r = LogReader::open(p)?;
+        let mut seg = SegmentRead {
+            path: p.clone(),
+            segment: r.header().segment,
+            bytes: r.bytes().len() as u64,
+            frames: 0,
+            cycles: None,
+            damaged: Vec::new(),
+            torn_tail: None,
+            damage_from: None,
+        };
+        let mut before = None;
+        let mut frames = r.frames::<LogEntry>();
+        for f in frames.by_ref() {
+            match f {
+                Ok(f) => {
+                    seg.frames += 1;
+                    before = Some(f.value.stamp());
+                    if let LogEntry::Tick(t) = &f.value {
+                        seg.cycles = Some(seg.cycles.map_or((t.stamp, t.stamp), |(a, b)| {
+                            (a.min(t.stamp), b.max(t.stamp))
+                        }));
+                    }
+                    take(i, &f.value);
+                }
+                Err(Damage::Torn { offset }) => seg.torn_tail = Some(offset),
+                Err(d) => {
+                    seg.damage_from.get_or_insert(before.unwrap_or(0));
+                    seg.damaged.push(d);
+                }
+            }
+        }
+        seg.torn_tail = seg.torn_tail.or(frames.torn_tail().map(|t| t.offset));
+        out.push(seg);
+    }
+    Ok(out)
+}
+
+/// The logger's outages: the cycles between one segment's last cycle and the next
+/// one's first, as inclusive ranges, with the segment before each.
+pub fn outages(segments: &[SegmentRead]) -> Vec<(u32, u64, u64)> {
+    let mut out = Vec::new();
+    let mut last: Option<u64> = None;
+    for s in segments {
+        if let (Some(l), Some((first, end))) = (last, s.cycles) {
+            if first > l + 1 {
+                out.push((s.segment.saturating_sub(1), l + 1, first - 1));
+            }
+            last = Some(l.max(end));
+        } else if let Some((_, end)) = s.cycles {
+            last = Some(end);
+        }
+    }
+    out
+}
+
+/// A whole run: every segment of its run ([`run_files`]) read and merged in cycle
+/// order, and the logger's outages, the cycles between one segment's last and the
+/// next one's first. [`RunLog::notes`] says what was skipped.
+pub fn read_run(path: &Path) -> Result<(RunLog, Vec<(u64, u64)>), RecordError> {
+    let files = run_files(path)?;
+    let mut merged = RunLog::of_header(&files.header);
+    let segs = for_each_entry(&files, |_, e| merged.entries.push(*e))?;
     merged.entries.sort_by_key(|e| e.order_key());
+    merged.bytes = segs.iter().map(|s| s.bytes).sum();
+    merged.torn_tail = segs.iter().find_map(|s| s.torn_tail);
+    merged.damaged = segs.iter().flat_map(|s| s.damaged.clone()).collect();
+    merged.notes = files.skipped.clone();
+    merged
+        .notes
+        .extend(segs.iter().flat_map(SegmentRead::notes));
+    let outages = outages(&segs).into_iter().map(|(_, a, b)| (a, b)).collect();
     Ok((merged, outages))
 }
 
 impl RunLog {
+    /// A log of no entries yet, with the header's facts.
+    fn of_header(h: &LogHeader) -> RunLog {
+        RunLog {
+            name: h.deployment_name.clone(),
+            deployment: h.deployment.clone(),
+            mode: h.mode.clone(),
+            seed: h.seed,
+            segment: h.segment,
+            services: h
+                .services
+                .iter()
+                .map(|s| (s.name.clone(), s.version.clone()))
+                .collect(),
+            ..RunLog::default()
+        }
+    }
+
     /// The winches that appear.
     pub fn winches(&self) -> Vec<u8> {
         let mut w: Vec<u8> = self
@@ -330,6 +566,44 @@ impl RowsAcc {
         })
     }
 
+    /// The cycle time [s]: from the first and last tick's times; `None` with fewer
+    /// than two ticks.
+    pub fn dt(&self) -> Option<f64> {
+        let known = |(k, t): (usize, &f64)| (!t.is_nan()).then_some((k, *t));
+        let (k0, t0) = self.times.iter().enumerate().find_map(known)?;
+        let (k1, t1) = self.times.iter().enumerate().rev().find_map(known)?;
+        (k1 > k0).then(|| (t1 - t0) / (k1 - k0) as f64)
+    }
+
+    /// The cycles of the run without a row of winch `w`, as inclusive ranges: between
+    /// the run's first and last cycle (of any tick or row), those with no sensor
+    /// sample of `w` (lost in damaged frames, in a logger's outage, or never sent).
+    pub fn missing(&self, w: u8) -> Vec<(u64, u64)> {
+        let has = |v: &Vec<Row>| -> Vec<u64> {
+            v.iter()
+                .filter(|r| r.stamp != NO_ROW.stamp)
+                .map(|r| r.stamp)
+                .collect()
+        };
+        let ticks: Vec<u64> = (0..self.times.len() as u64)
+            .filter(|&k| !self.times[k as usize].is_nan())
+            .collect();
+        let all: Vec<u64> = self.winches.values().flat_map(has).chain(ticks).collect();
+        let (Some(&lo), Some(&hi)) = (all.iter().min(), all.iter().max()) else {
+            return Vec::new();
+        };
+        let rows = self.winches.get(&w).map(has).unwrap_or_default();
+        let mut out = Vec::new();
+        let mut next = lo;
+        for k in rows.into_iter().chain(std::iter::once(hi + 1)) {
+            if k > next {
+                out.push((next, k - 1));
+            }
+            next = next.max(k + 1);
+        }
+        out
+    }
+
     /// Cycles in which the master found no command in time for at least one winch.
     pub fn missed(&self) -> u64 {
         self.missed.iter().filter(|m| **m).count() as u64
@@ -364,21 +638,16 @@ impl RowsAcc {
     }
 }
 
-/// The rows of a run, read in a stream from every segment of its log (damaged frames
-/// are skipped, as [`read_run`] does).
-pub fn read_rows(path: &Path) -> Result<RowsAcc, RecordError> {
+/// The rows of a run, read in a stream from every segment of its run (damaged frames
+/// are skipped, as [`read_run`] does), and one line for each thing not read
+/// (skipped segment files, damaged frames, torn tails).
+pub fn read_rows(path: &Path) -> Result<(RowsAcc, Vec<String>), RecordError> {
+    let files = run_files(path)?;
     let mut acc = RowsAcc::default();
-    let mut paths = segment_paths(path);
-    if paths.is_empty() {
-        paths.push(path.to_path_buf());
-    }
-    for p in &paths {
-        let r = LogReader::open(p)?;
-        for f in r.frames::<LogEntry>().flatten() {
-            acc.add(&f.value);
-        }
-    }
-    Ok(acc)
+    let segs = for_each_entry(&files, |_, e| acc.add(e))?;
+    let mut notes = files.skipped;
+    notes.extend(segs.iter().flat_map(SegmentRead::notes));
+    Ok((acc, notes))
 }
 
 /// The cycles a log covers.
@@ -545,32 +814,45 @@ impl InfoAcc {
     }
 }
 
-/// The header facts `log info` shows.
-struct InfoHead<'a> {
-    name: &'a str,
-    mode: &'a str,
-    seed: u64,
-    segment: u32,
-    services: &'a [(String, String)],
-}
-
-fn render_info(
-    path: &Path,
-    h: &InfoHead,
-    mut acc: InfoAcc,
-    bytes: u64,
-    damaged: &[Damage],
-    torn_tail: Option<u64>,
-) -> String {
+/// What `winch log info` prints of the run logged at `path`: its header, every
+/// segment of the run (and every file beside it skipped, with why), the logger's
+/// outages in cycles and seconds, topics, cycles, gaps, misses, damage. Streamed: no
+/// entry is kept, so an hour at 1 kHz of eight winches needs about the largest
+/// segment's size in memory, not several times it.
+pub fn info_file(path: &Path) -> Result<String, RecordError> {
+    let files = run_files(path)?;
+    let mut acc = InfoAcc::new();
+    let segs = for_each_entry(&files, |_, e| acc.add(e))?;
+    let h = &files.header;
     let mut s = String::new();
     let _ = writeln!(s, "log        {}", path.display());
     let _ = writeln!(
         s,
-        "deployment {} ({} mode, seed {}, segment {})",
-        h.name, h.mode, h.seed, h.segment
+        "deployment {} ({} mode, seed {}, run {:016x})",
+        h.deployment_name, h.mode, h.seed, h.run
     );
-    let services: Vec<String> = h.services.iter().map(|(n, v)| format!("{n} {v}")).collect();
+    let services: Vec<String> = h
+        .services
+        .iter()
+        .map(|v| format!("{} {}", v.name, v.version))
+        .collect();
     let _ = writeln!(s, "services   {}", services.join(", "));
+    for seg in &segs {
+        let cycles = seg.cycles.map_or("no cycles".to_string(), |(a, b)| {
+            format!("cycles {a}..={b}")
+        });
+        let _ = writeln!(
+            s,
+            "segment {:<2} {}: {cycles}, {} frames, {} bytes",
+            seg.segment,
+            seg.path.display(),
+            seg.frames,
+            seg.bytes
+        );
+    }
+    for skipped in &files.skipped {
+        let _ = writeln!(s, "note       {skipped}");
+    }
     let t: Vec<String> = acc
         .topics
         .iter()
@@ -580,8 +862,12 @@ fn render_info(
     let _ = writeln!(s, "winches    {:?}", acc.winches.iter().collect::<Vec<_>>());
     acc.ticks.sort_unstable();
     acc.ticks.dedup();
+    let mut dt = None;
     match (acc.ticks.first(), acc.ticks.last()) {
         (Some(&a), Some(&b)) => {
+            if b > a {
+                dt = Some((acc.t1 - acc.t0) / (b - a) as f64);
+            }
             let _ = writeln!(
                 s,
                 "cycles     {a}..={b} ({} cycles), t {:.3}..{:.3} s",
@@ -605,6 +891,19 @@ fn render_info(
             let _ = writeln!(s, "cycles     none");
         }
     }
+    let outages = outages(&segs);
+    if outages.is_empty() {
+        let _ = writeln!(s, "outages    none");
+    }
+    for (seg, a, b) in outages {
+        let n = b - a + 1;
+        let secs = dt.map_or(String::new(), |dt| format!(", {:.3} s", n as f64 * dt));
+        let _ = writeln!(
+            s,
+            "outage     cycles {a}..={b} ({n} cycles{secs}): the logger was down between segments {seg} and {}",
+            seg + 1
+        );
+    }
     acc.missed.sort_unstable();
     acc.missed.dedup();
     let _ = writeln!(s, "misses     {}", acc.missed.len());
@@ -619,74 +918,31 @@ fn render_info(
             acc.late.dropped()
         );
     }
+    let bytes: u64 = segs.iter().map(|g| g.bytes).sum();
     let _ = writeln!(s, "frames     {} ({} bytes)", acc.frames, bytes);
-    for d in damaged {
-        let _ = writeln!(s, "damaged    {d}");
-    }
-    match torn_tail {
-        Some(o) => {
-            let _ = writeln!(s, "torn tail  at byte {o} (the writer stopped mid-frame; everything before is intact)");
-        }
-        None => {
-            let _ = writeln!(s, "torn tail  none");
-        }
-    }
-    s
-}
-
-/// What `winch log info` prints, of a log read whole.
-pub fn info(log: &RunLog, path: &Path) -> String {
-    let mut acc = InfoAcc::new();
-    for e in &log.entries {
-        acc.add(e);
-    }
-    let head = InfoHead {
-        name: &log.name,
-        mode: &log.mode,
-        seed: log.seed,
-        segment: log.segment,
-        services: &log.services,
+    let many = segs.len() > 1;
+    let file = |g: &SegmentRead| match many {
+        true => format!("{}: ", g.path.display()),
+        false => String::new(),
     };
-    render_info(path, &head, acc, log.bytes, &log.damaged, log.torn_tail)
-}
-
-/// [`info`] of a log file, streamed: no entry is kept, so an hour at 1 kHz of eight
-/// winches needs about the file's size in memory, not several times it.
-pub fn info_file(path: &Path) -> Result<String, RecordError> {
-    let r = LogReader::open(path)?;
-    let h = r.header().clone();
-    let services: Vec<(String, String)> = h
-        .services
-        .iter()
-        .map(|s| (s.name.clone(), s.version.clone()))
-        .collect();
-    let mut acc = InfoAcc::new();
-    let mut damaged = Vec::new();
-    let mut torn = None;
-    let mut frames = r.frames::<LogEntry>();
-    for f in frames.by_ref() {
-        match f {
-            Ok(f) => acc.add(&f.value),
-            Err(Damage::Torn { offset }) => torn = Some(offset),
-            Err(d) => damaged.push(d),
+    for g in &segs {
+        for d in &g.damaged {
+            let _ = writeln!(s, "damaged    {}{d}", file(g));
         }
     }
-    let torn = torn.or(frames.torn_tail().map(|t| t.offset));
-    let head = InfoHead {
-        name: &h.deployment_name,
-        mode: &h.mode,
-        seed: h.seed,
-        segment: h.segment,
-        services: &services,
-    };
-    Ok(render_info(
-        path,
-        &head,
-        acc,
-        r.bytes().len() as u64,
-        &damaged,
-        torn,
-    ))
+    let torn: Vec<&SegmentRead> = segs.iter().filter(|g| g.torn_tail.is_some()).collect();
+    if torn.is_empty() {
+        let _ = writeln!(s, "torn tail  none");
+    }
+    for g in torn {
+        let _ = writeln!(
+            s,
+            "torn tail  {}at byte {} (the writer stopped mid-frame; everything before is intact)",
+            file(g),
+            g.torn_tail.unwrap_or(0)
+        );
+    }
+    Ok(s)
 }
 
 #[cfg(test)]
@@ -696,7 +952,7 @@ mod tests {
     use msgs::{Sensor, Tick, TruthMsg};
 
     #[test]
-    fn the_streamed_info_is_the_whole_read_info() {
+    fn info_names_gaps_misses_and_the_torn_tail() {
         let dir = std::env::temp_dir().join(format!("winch-info-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("run.wlog");
@@ -736,7 +992,8 @@ mod tests {
         bytes.truncate(bytes.len() - 3);
         std::fs::write(&path, &bytes).unwrap();
         let streamed = info_file(&path).unwrap();
-        assert_eq!(streamed, info(&read(&path).unwrap(), &path));
+        assert!(streamed.contains("segment 0  "), "{streamed}");
+        assert!(streamed.contains("outages    none"), "{streamed}");
         assert!(streamed.contains("gaps       20..=24"), "{streamed}");
         assert!(streamed.contains("winches    [0, 2]"), "{streamed}");
         // cycles 0, 7, …, 49 without 21: seven cycles with a miss
@@ -797,7 +1054,10 @@ mod tests {
             }
             w.flush().unwrap();
         }
-        let acc = read_rows(&path).unwrap();
+        let (acc, notes) = read_rows(&path).unwrap();
+        assert!(notes.is_empty(), "{notes:?}");
+        assert_eq!(acc.missing(1), vec![(10, 12)]);
+        assert_eq!(acc.dt(), Some(0.005));
         assert_eq!(acc.winches(), vec![1]);
         let rows = acc.rows(1);
         let stamps: Vec<u64> = rows.iter().map(|r| r.stamp).collect();
@@ -827,6 +1087,86 @@ mod tests {
         assert_eq!(outages, vec![(10, 12)]);
         assert_eq!(summarize(&log), summarize_rows(&acc));
         assert_eq!(acc.motion_csv(), None);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Segments 0 and 1 of run A with an outage between, then an empty file, a stale
+    /// segment of run B and a file numbered wrong.
+    #[test]
+    fn only_the_segments_of_segment_0s_run_are_read_and_the_rest_are_named() {
+        let dir = std::env::temp_dir().join(format!("winch-segs-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.wlog");
+        let header = |seed: u64, seg: u32| {
+            let mut h = LogHeader::new("x = 1\n", "t", seed, "realtime");
+            h.identify(seed * 1000);
+            h.segment = seg;
+            h
+        };
+        let write = |file: &Path, h: &LogHeader, cycles: std::ops::Range<u64>| {
+            let mut w = LogWriter::create(file, h).unwrap();
+            for k in cycles {
+                let tick = Tick {
+                    stamp: k,
+                    t: k as f64 * 0.005,
+                    ..Tick::default()
+                };
+                w.append(&LogEntry::Tick(tick)).unwrap();
+                let sensor = Sensor {
+                    stamp: k,
+                    ..Sensor::default()
+                };
+                w.append(&LogEntry::Sensor(0, sensor)).unwrap();
+            }
+            w.flush().unwrap();
+        };
+        write(&path, &header(2, 0), 0..10);
+        write(&segment_path(&path, 1), &header(2, 1), 13..20);
+        std::fs::write(segment_path(&path, 2), b"").unwrap();
+        write(&segment_path(&path, 3), &header(1, 3), 0..30);
+        write(&segment_path(&path, 4), &header(2, 7), 40..50);
+        let files = run_files(&path).unwrap();
+        assert_eq!(files.segments.len(), 2);
+        assert_eq!(files.skipped.len(), 3, "{:?}", files.skipped);
+        assert!(
+            files.skipped[0].contains("run.2.wlog: empty"),
+            "{:?}",
+            files.skipped
+        );
+        assert!(
+            files.skipped[1]
+                .contains("run.3.wlog: a segment of another run (deployment t, realtime, seed 1"),
+            "{:?}",
+            files.skipped
+        );
+        assert!(
+            files.skipped[2].contains("says segment 7, not 4"),
+            "{:?}",
+            files.skipped
+        );
+        let (log, outages) = read_run(&path).unwrap();
+        assert_eq!(outages, vec![(10, 12)]);
+        assert_eq!(
+            log.span().unwrap().last,
+            19,
+            "nothing of the stale segments"
+        );
+        assert_eq!(log.notes.len(), 3);
+        let (acc, notes) = read_rows(&path).unwrap();
+        assert_eq!(acc.rows(0).len(), 17);
+        assert_eq!(notes, files.skipped);
+        let info = info_file(&path).unwrap();
+        for want in [
+            "segment 0  ",
+            "segment 1  ",
+            "run.1.wlog: cycles 13..=19, 14 frames",
+            "outage     cycles 10..=12 (3 cycles, 0.015 s): the logger was down between segments 0 and 1",
+            "note       skipped ",
+            "gaps       10..=12",
+        ] {
+            assert!(info.contains(want), "{want:?} not in\n{info}");
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -48,6 +48,28 @@ impl LogWriter<BufWriter<File>> {
         Self::start(path, file, header)
     }
 
+    /// Creates a new log file at `path`, or writes into the file there if it is
+    /// empty (a path [`reserve`]d for the run). Refuses ([`RecordError::Exists`]) a
+    /// file that has anything in it.
+    pub fn create_or_fill(path: &Path, header: &LogHeader) -> Result<Self, RecordError> {
+        let file = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(|source| io_err(path, source))?;
+        let len = file
+            .metadata()
+            .map_err(|source| io_err(path, source))?
+            .len();
+        if len > 0 {
+            return Err(RecordError::Exists {
+                path: path.display().to_string(),
+            });
+        }
+        Self::start(path, file, header)
+    }
+
     /// Creates the log file at `path`, truncating it if it exists.
     pub fn create_or_truncate(path: &Path, header: &LogHeader) -> Result<Self, RecordError> {
         let file = OpenOptions::new()
@@ -79,6 +101,27 @@ impl LogWriter<BufWriter<File>> {
                 source,
             })
     }
+}
+
+/// Takes `path` for a new run's log: creates it, empty, atomically refusing
+/// ([`RecordError::Exists`]) a path that exists (another run's log, or a run that is
+/// starting there now). The run's logger then writes into it
+/// ([`LogWriter::create_or_fill`]).
+pub fn reserve(path: &Path) -> Result<(), RecordError> {
+    OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .map(drop)
+        .map_err(|source| {
+            if source.kind() == std::io::ErrorKind::AlreadyExists {
+                RecordError::Exists {
+                    path: path.display().to_string(),
+                }
+            } else {
+                io_err(path, source)
+            }
+        })
 }
 
 fn io_err(path: &Path, source: std::io::Error) -> RecordError {

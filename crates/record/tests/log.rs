@@ -171,8 +171,8 @@ fn preamble_layout_is_as_documented() {
     assert_eq!(h.finalize(), crc);
     let r = LogReader::from_bytes(bytes.clone()).unwrap();
     assert_eq!(r.data_start() as usize, PREAMBLE_LEN + 8 + len);
-    // bincode standard: the header's first field (format_version = 1) is one varint byte.
-    assert_eq!(bytes[20], 1);
+    // bincode standard: the header's first field (format_version = 2) is one varint byte.
+    assert_eq!(bytes[20], FORMAT_VERSION as u8);
 }
 
 #[test]
@@ -435,11 +435,11 @@ fn not_a_log_and_garbage_are_clean_errors() {
     ));
 
     let mut v2 = b"WINCHLOG".to_vec();
-    v2.extend(2u32.to_le_bytes());
+    v2.extend(3u32.to_le_bytes());
     v2.extend(log_bytes(1)[12..].iter());
     let e = LogReader::from_bytes(v2).unwrap_err();
     assert!(
-        matches!(e, RecordError::UnsupportedVersion { found: 2, .. }),
+        matches!(e, RecordError::UnsupportedVersion { found: 3, .. }),
         "{e:?}"
     );
 

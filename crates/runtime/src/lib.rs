@@ -35,6 +35,11 @@ pub const ENV_ROOT: &str = "WINCH_IOX_ROOT";
 /// `status.json` (read by `winch status` and `winch top`).
 pub const ENV_RUN_DIR: &str = "WINCH_RUN_DIR";
 
+/// The exit code of a logger that found its disk full: the supervisor ends the run
+/// (every winch to its fail-safe) instead of restarting the logger, which would find
+/// the disk full again.
+pub const EXIT_DISK_FULL: u8 = 28;
+
 /// A service's failure: one line, then a non-zero exit.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]

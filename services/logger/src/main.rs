@@ -19,10 +19,45 @@ use std::time::Duration;
 const POLL: Duration = Duration::from_millis(10);
 
 fn main() -> std::process::ExitCode {
-    runtime::main_of(run)
+    let mut disk_full = false;
+    let code = runtime::main_of(|| run(&mut disk_full));
+    match disk_full {
+        true => std::process::ExitCode::from(runtime::EXIT_DISK_FULL),
+        false => code,
+    }
 }
 
-fn run() -> Result<(), Fatal> {
+/// The one line of a failed write; a full disk says what the file holds (read back:
+/// a batch cut by the full disk is in it up to its last whole frame) and sets
+/// `disk_full` (the exit code that ends the run instead of a restart).
+fn write_failed(e: record::RecordError, file: &std::path::Path, disk_full: &mut bool) -> Fatal {
+    if !e.is_disk_full() {
+        return Fatal(format!("logger: {e}"));
+    }
+    *disk_full = true;
+    let mut span: Option<(u64, u64, f64)> = None;
+    if let Ok(r) = record::LogReader::open(file) {
+        for f in r.frames::<LogEntry>().flatten() {
+            if let LogEntry::Tick(t) = f.value {
+                let first = span.map_or(t.stamp, |s| s.0.min(t.stamp));
+                if span.is_none_or(|s| t.stamp >= s.1) {
+                    span = Some((first, t.stamp, t.t));
+                }
+            }
+        }
+    }
+    let held = match span {
+        Some((a, b, t)) => format!(
+            "the log is saved up to cycle {b} (t = {t:.3} s; this file holds cycles {a}..={b}), readable and exportable"
+        ),
+        None => "this file holds no cycle".to_string(),
+    };
+    Fatal(format!(
+        "logger: {e}: the disk is full: {held}; the run ends (a new logger would find the disk full too)"
+    ))
+}
+
+fn run(disk_full: &mut bool) -> Result<(), Fatal> {
     let mut svc = Service::start(ServiceKind::Logger)?;
     let name = "logger";
     let path = svc.args.log.clone().ok_or_else(|| {
@@ -46,10 +81,30 @@ fn run() -> Result<(), Fatal> {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_millis() as u64);
     }
-    // a restarted logger starts a new segment beside the old file
-    let (path, segment) = next_segment(&path);
+    // the first logger of a run writes segment 0 (into the file `winch up` reserved);
+    // a restarted one the next segment beside it, with the run's identity
+    let (path, segment, run) =
+        record::runlog::next_segment(&path, &header).map_err(|e| Fatal(format!("{name}: {e}")))?;
     header.segment = segment;
-    let mut log = LogWriter::create(&path, &header).map_err(|e| Fatal(format!("{name}: {e}")))?;
+    let mut log = match run {
+        Some(run) => {
+            header.run = run;
+            LogWriter::create(&path, &header)
+        }
+        None => {
+            // lockstep: the log is a function of the deployment and seed, byte for
+            // byte; realtime: this start's wall clock and pid make the run unique
+            let nonce = match dep.mode {
+                Mode::Lockstep => 0,
+                Mode::Realtime => header.wall_clock_unix_ms ^ (u64::from(std::process::id()) << 44),
+            };
+            header.identify(nonce);
+            LogWriter::create_or_fill(&path, &header)
+        }
+    }
+    .map_err(|e| write_failed(e, &path, disk_full))?;
+    // the header reaches the file now: a full disk shows before the first cycle
+    log.flush().map_err(|e| write_failed(e, &path, disk_full))?;
 
     let n = svc.deployment.winches();
     // each queue holds several polls of the run's rate (a lockstep run: the
@@ -146,10 +201,10 @@ fn run() -> Result<(), Fatal> {
         let rest = pending.split_off(&(upto + 1, 0, 0));
         for entry in pending.values() {
             log.append(entry)
-                .map_err(|e| Fatal(format!("{name}: {e}")))?;
+                .map_err(|e| write_failed(e, &path, disk_full))?;
         }
         pending = rest;
-        log.flush().map_err(|e| Fatal(format!("{name}: {e}")))?;
+        log.flush().map_err(|e| write_failed(e, &path, disk_full))?;
         written = Some(upto);
         ack.send(&LogAck { stamp: upto })
             .map_err(|e| Fatal(format!("{name}: {e}")))?;
@@ -158,9 +213,9 @@ fn run() -> Result<(), Fatal> {
     // whatever is left (a partial last cycle after a stop)
     for entry in pending.values() {
         log.append(entry)
-            .map_err(|e| Fatal(format!("{name}: {e}")))?;
+            .map_err(|e| write_failed(e, &path, disk_full))?;
     }
-    log.flush().map_err(|e| Fatal(format!("{name}: {e}")))?;
+    log.flush().map_err(|e| write_failed(e, &path, disk_full))?;
     if lost > 0 {
         tracing::error!("{lost} samples were lost: the log is incomplete");
     }
@@ -245,10 +300,4 @@ fn insert(pending: &mut BTreeMap<(u64, u8, u8), LogEntry>, e: LogEntry) {
         }
     }
     pending.insert(e.order_key(), e);
-}
-
-/// The first segment file of the run that does not exist yet, with its number.
-fn next_segment(path: &std::path::Path) -> (std::path::PathBuf, u32) {
-    let seg = record::runlog::segment_paths(path).len() as u32;
-    (record::runlog::segment_path(path, seg), seg)
 }

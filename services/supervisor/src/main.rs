@@ -508,6 +508,18 @@ fn run() -> Result<(), Fatal> {
                     }
                 }
             };
+            // a logger whose disk is full ends the run: a restart would find it full
+            if p.kind == ServiceKind::Logger
+                && exit.and_then(|s| s.code()) == Some(i32::from(runtime::EXIT_DISK_FULL))
+            {
+                p.state = ProcState::Failed;
+                events.push(p.label(), format!("{why}: its disk is full; the run ends"));
+                result = Err(Fatal(format!(
+                    "supervisor: {} found its disk full; the run was ended (every winch to its fail-safe)",
+                    p.label()
+                )));
+                continue;
+            }
             let its_work_done = p
                 .beat
                 .is_some_and(|b| b.hb.cycle != NO_STAMP && b.hb.cycle + 1 >= total);

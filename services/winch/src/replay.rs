@@ -61,33 +61,36 @@ pub fn run(a: &ReplayArgs) -> Result<(), String> {
     if !a.check {
         return Err("winch replay: give --check (compare outputs bit for bit)".into());
     }
-    let log = runlog::read(&a.file).map_err(|e| e.to_string())?;
+    // every segment of the run; what the log cannot supply bounds the replay
+    let files = runlog::run_files(&a.file).map_err(|e| e.to_string())?;
+    let mut streams: BTreeMap<u8, Streams> = BTreeMap::new();
+    let segments = runlog::for_each_entry(&files, |_, e| match *e {
+        LogEntry::Sensor(i, m) => {
+            streams.entry(i).or_default().sensors.insert(m.stamp, m);
+        }
+        LogEntry::ForceCmd(i, m) => {
+            streams.entry(i).or_default().forces.insert(m.stamp, m);
+        }
+        LogEntry::Estimate(i, m) => {
+            streams.entry(i).or_default().estimates.insert(m.stamp, m);
+        }
+        LogEntry::ServoCmd(i, m) => {
+            streams.entry(i).or_default().commands.insert(m.stamp, m);
+        }
+        _ => {}
+    })
+    .map_err(|e| e.to_string())?;
+    for n in &files.skipped {
+        eprintln!("winch: note: {n}");
+    }
     let deployment_text = match &a.config {
         Some(p) => {
             std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))?
         }
-        None => log.deployment.clone(),
+        None => files.header.deployment.clone(),
     };
     runtime::Deployment::parse(&deployment_text, "the replayed deployment")
         .map_err(|e| e.to_string())?;
-    let mut streams: BTreeMap<u8, Streams> = BTreeMap::new();
-    for e in &log.entries {
-        match *e {
-            LogEntry::Sensor(i, m) => {
-                streams.entry(i).or_default().sensors.insert(m.stamp, m);
-            }
-            LogEntry::ForceCmd(i, m) => {
-                streams.entry(i).or_default().forces.insert(m.stamp, m);
-            }
-            LogEntry::Estimate(i, m) => {
-                streams.entry(i).or_default().estimates.insert(m.stamp, m);
-            }
-            LogEntry::ServoCmd(i, m) => {
-                streams.entry(i).or_default().commands.insert(m.stamp, m);
-            }
-            _ => {}
-        }
-    }
     if streams
         .values()
         .all(|s| s.estimates.is_empty() && s.commands.is_empty())
@@ -110,21 +113,133 @@ pub fn run(a: &ReplayArgs) -> Result<(), String> {
         std::env::set_var(runtime::ENV_PREFIX, format!("winch_replay_{unique}_"));
         std::env::set_var(runtime::ENV_ROOT, run_dir.join("iox2"));
     }
-    let result = replay(&streams, &dep_file);
+    let limit = unsupplied(&streams, &segments);
+    let result = replay(&streams, &dep_file, limit.as_ref().map(|l| l.0));
     let _ = runtime::cleanup_dead_nodes();
     let _ = runtime::remove_domain_leftovers();
     let _ = std::fs::remove_dir_all(&run_dir);
     let (cycles, compared) = result?;
-    println!(
-        "replay {}: {cycles} cycles, {compared} estimator and controller outputs identical bit for bit",
-        a.file.display()
-    );
-    Ok(())
+    let last = streams
+        .values()
+        .flat_map(|s| s.estimates.keys().chain(s.commands.keys()).max())
+        .max()
+        .copied()
+        .unwrap_or(0);
+    match limit {
+        None => {
+            println!(
+                "replay {}: {cycles} cycles, {compared} estimator and controller outputs identical bit for bit",
+                a.file.display()
+            );
+            Ok(())
+        }
+        Some((k, why)) if cycles == 0 => Err(format!(
+            "{}: cannot replay: the log cannot supply cycle {k} on ({why}); no cycle before it to replay",
+            a.file.display()
+        )),
+        Some((k, why)) => Err(format!(
+            "{}: replayed {cycles} cycles before cycle {k}, {compared} outputs identical bit for bit; \
+             the log cannot supply cycles {k}..={last} ({why}; the processes' state from there on is not in the log)",
+            a.file.display()
+        )),
+    }
 }
 
+/// The first cycle the log cannot supply to a replay, and why: the first cycle a
+/// damaged frame may be of (with the frames' byte offsets), the first cycle of a
+/// logger's outage, or the first recorded output whose inputs are not in the log.
+fn unsupplied(
+    streams: &BTreeMap<u8, Streams>,
+    segments: &[runlog::SegmentRead],
+) -> Option<(u64, String)> {
+    let mut found: Vec<(u64, String)> = Vec::new();
+    for s in segments {
+        if let Some(k) = s.damage_from {
+            let at: Vec<String> = s
+                .damaged
+                .iter()
+                .take(5)
+                .map(|d| d.offset().to_string())
+                .collect();
+            let more = match s.damaged.len() {
+                0..=5 => String::new(),
+                n => format!(" and {} more", n - 5),
+            };
+            let frames = match s.damaged.len() {
+                1 => "a damaged frame at byte",
+                _ => "damaged frames at bytes",
+            };
+            found.push((
+                k,
+                format!(
+                    "{}: {frames} {}{more}, after cycle {k}",
+                    s.path.display(),
+                    at.join(", ")
+                ),
+            ));
+        }
+    }
+    for (_, a, b) in runlog::outages(segments) {
+        found.push((a, format!("the logger was down for cycles {a}..={b}")));
+    }
+    for (w, s) in streams {
+        let needs = |k: u64, what: &str, stamp: u64, has: bool| {
+            (!has).then(|| {
+                (
+                    k,
+                    format!(
+                        "cycle {k} of winch {w} needs the {what} of cycle {stamp}, not in the log"
+                    ),
+                )
+            })
+        };
+        let lack = s.estimates.iter().find_map(|(&k, e)| {
+            needs(
+                k,
+                "sensor sample",
+                e.sensor_stamp,
+                s.sensors.contains_key(&e.sensor_stamp),
+            )
+            .or_else(|| {
+                needs(
+                    k,
+                    "target force",
+                    e.force_stamp,
+                    s.forces.contains_key(&e.force_stamp),
+                )
+            })
+        });
+        let lack_c = s.commands.iter().find_map(|(&k, c)| {
+            needs(
+                k,
+                "sensor sample",
+                c.sensor_stamp,
+                s.sensors.contains_key(&c.sensor_stamp),
+            )
+            .or_else(|| {
+                needs(
+                    k,
+                    "target force",
+                    c.force_stamp,
+                    s.forces.contains_key(&c.force_stamp),
+                )
+            })
+            .or_else(|| {
+                let has = c.estimate_stamp == msgs::NO_STAMP
+                    || s.estimates.contains_key(&c.estimate_stamp);
+                needs(k, "estimate", c.estimate_stamp, has)
+            })
+        });
+        found.extend(lack.into_iter().chain(lack_c));
+    }
+    found.into_iter().min_by_key(|(k, _)| *k)
+}
+
+/// Replays every winch's recorded outputs of the cycles before `limit`.
 fn replay(
     streams: &BTreeMap<u8, Streams>,
     dep_file: &std::path::Path,
+    limit: Option<u64>,
 ) -> Result<(usize, usize), String> {
     let node = runtime::create_node("replay")?;
     let beats = Sub::<Heartbeat>::new(&node, topic::HEARTBEAT)?;
@@ -194,6 +309,7 @@ fn replay(
             .keys()
             .chain(s.commands.keys())
             .copied()
+            .filter(|&k| limit.is_none_or(|l| k < l))
             .collect::<std::collections::BTreeSet<_>>()
             .into_iter()
             .collect();

@@ -111,16 +111,26 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
     let record = a.record.clone().unwrap_or_else(|| {
         PathBuf::from("out").join(format!("{name}-{}-{unique}.wlog", dep.deployment.seed))
     });
-    if record.exists() {
-        return Err(format!(
-            "{}: exists; give another --record path or remove it",
-            record.display()
-        ));
-    }
     if let Some(parent) = record.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
             .map_err(|e| format!("{}: cannot create: {e}", parent.display()))?;
     }
+    // the path is this run's from here (taken atomically: of two runs started at once
+    // one is refused), and no segment of an earlier run lies beside it
+    if let Some(stale) = runlog::segments_beside(&record).first() {
+        return Err(format!(
+            "{}: a segment of an earlier run's log at {}; give another --record path or remove it",
+            stale.display(),
+            record.display()
+        ));
+    }
+    record::reserve(&record).map_err(|e| match e {
+        record::RecordError::Exists { .. } => format!(
+            "{}: exists (another run's log, or a run starting there now); give another --record path or remove it",
+            record.display()
+        ),
+        e => e.to_string(),
+    })?;
     // the run's own directory (a caller, a test, may choose it) with the effective
     // deployment and the supervisor's status, and its own iceoryx2 namespace
     let chosen_dir = std::env::var(runtime::ENV_RUN_DIR).ok().map(PathBuf::from);
