@@ -440,6 +440,12 @@ impl RunLog {
 /// run: 24 days at 1 kHz).
 const MAX_CYCLES: u64 = 1 << 31;
 
+/// How far past the furthest cycle gathered so far (past cycle 0, for the first
+/// entry) an entry's cycle may be. The rows are dense by cycle: a damaged stamp must
+/// not make them allocate gigabytes. 2^20 cycles are 17 min at 1 kHz and 87 min at
+/// 200 Hz, far beyond a logger's outage (the supervisor restarts it within seconds).
+const MAX_JUMP: u64 = 1 << 20;
+
 /// Marks a row slot that has no sensor sample.
 const NO_ROW: Row = Row {
     stamp: u64::MAX,
@@ -462,6 +468,8 @@ pub struct RowsAcc {
     lateness: Vec<f64>,
     motion: Vec<Option<msgs::MotionMsg>>,
     late: LateStages,
+    reach: u64,
+    far: u64,
 }
 
 /// The row slot of winch `i` at cycle `k`.
@@ -484,6 +492,12 @@ fn slot<T: Clone>(v: &mut Vec<T>, k: u64, fill: T) -> Option<&mut T> {
 impl RowsAcc {
     /// Takes in one entry.
     pub fn add(&mut self, e: &LogEntry) {
+        let k = e.stamp();
+        if k >= MAX_CYCLES || k > self.reach.saturating_add(MAX_JUMP) {
+            self.far += 1;
+            return;
+        }
+        self.reach = self.reach.max(k);
         self.late.add(e);
         match e {
             LogEntry::Tick(t) => {
@@ -528,6 +542,12 @@ impl RowsAcc {
             }
             _ => {}
         }
+    }
+
+    /// Entries not gathered: their cycle is more than 2^20 past the furthest one
+    /// before them (a damaged stamp, or a log that does not start near cycle 0).
+    pub fn far(&self) -> u64 {
+        self.far
     }
 
     /// Late cycles by the stage they are owed to, in chain order.
@@ -647,6 +667,13 @@ pub fn read_rows(path: &Path) -> Result<(RowsAcc, Vec<String>), RecordError> {
     let segs = for_each_entry(&files, |_, e| acc.add(e))?;
     let mut notes = files.skipped;
     notes.extend(segs.iter().flat_map(SegmentRead::notes));
+    if acc.far > 0 {
+        notes.push(format!(
+            "{}: {} entries not gathered: their cycle is more than {MAX_JUMP} past the furthest one before them",
+            path.display(),
+            acc.far
+        ));
+    }
     Ok((acc, notes))
 }
 
@@ -1168,5 +1195,22 @@ mod tests {
             assert!(info.contains(want), "{want:?} not in\n{info}");
         }
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_stamp_far_past_the_run_is_not_gathered_into_rows() {
+        let mut acc = RowsAcc::default();
+        for k in [0u64, 1, 2, 1 << 30, 3, (1 << 20) + 4, (1 << 20) + 3] {
+            acc.add(&LogEntry::Sensor(
+                0,
+                Sensor {
+                    stamp: k,
+                    ..Sensor::default()
+                },
+            ));
+        }
+        let stamps: Vec<u64> = acc.rows(0).iter().map(|r| r.stamp).collect();
+        assert_eq!(stamps, vec![0, 1, 2, 3, (1 << 20) + 3]);
+        assert_eq!(acc.far(), 2);
     }
 }
