@@ -367,6 +367,25 @@ fn log_info_lists_every_segment_and_outage() {
     };
     assert!(stamps(a - 1) > 0 && stamps(b + 1) > 0, "{dump}");
     assert_eq!(stamps(a), 0, "{dump}");
+    // replay checks the cycles before the outage and names it
+    let out = sb.winch(&["replay", s(&log), "--check"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success(), "{err}");
+    let line = err.lines().last().unwrap();
+    assert!(line.contains("identical bit for bit"), "{line}");
+    let k: u64 = line
+        .split("the log cannot supply cycles ")
+        .nth(1)
+        .and_then(|r| r.split("..=").next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!(k <= a && k + 3 >= a, "{line}");
+    if k == a {
+        assert!(
+            line.contains(&format!("the logger was down for cycles {a}..={b}")),
+            "{line}"
+        );
+    }
 }
 
 #[test]
