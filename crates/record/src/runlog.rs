@@ -1213,4 +1213,69 @@ mod tests {
         assert_eq!(stamps, vec![0, 1, 2, 3, (1 << 20) + 3]);
         assert_eq!(acc.far(), 2);
     }
+
+    #[test]
+    fn a_logger_writes_segment_0_into_a_reserved_path_and_a_restarted_one_the_next() {
+        let dir = std::env::temp_dir().join(format!("winch-next-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.wlog");
+        let mut h = LogHeader::new("x = 1\n", "t", 3, "realtime");
+        // free, then reserved (empty): segment 0, no identity yet
+        assert_eq!(next_segment(&path, &h).unwrap(), (path.clone(), 0, None));
+        crate::reserve(&path).unwrap();
+        assert!(matches!(
+            crate::reserve(&path),
+            Err(RecordError::Exists { .. })
+        ));
+        assert_eq!(next_segment(&path, &h).unwrap(), (path.clone(), 0, None));
+        h.identify(42);
+        LogWriter::create_or_fill(&path, &h)
+            .unwrap()
+            .flush()
+            .unwrap();
+        assert!(matches!(
+            LogWriter::create_or_fill(&path, &h),
+            Err(RecordError::Exists { .. })
+        ));
+        // a restart: the next segment, with segment 0's identity
+        let fresh = LogHeader::new("x = 1\n", "t", 3, "realtime");
+        let one = segment_path(&path, 1);
+        assert_eq!(
+            next_segment(&path, &fresh).unwrap(),
+            (one.clone(), 1, Some(h.run))
+        );
+        std::fs::write(&one, b"").unwrap();
+        assert_eq!(next_segment(&path, &fresh).unwrap().1, 2);
+        // another run's segment 0 is refused
+        let other = LogHeader::new("x = 1\n", "t", 4, "realtime");
+        let e = next_segment(&path, &other).unwrap_err().to_string();
+        assert!(
+            e.contains("run.wlog: the log of another run (deployment t, realtime, seed 3"),
+            "{e}"
+        );
+        assert_eq!(segments_beside(&path), vec![one]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_full_disk_is_told_apart_from_other_write_errors() {
+        let io = |kind| RecordError::Io {
+            path: "x".into(),
+            source: std::io::Error::from(kind),
+        };
+        assert!(io(std::io::ErrorKind::StorageFull).is_disk_full());
+        assert!(io(std::io::ErrorKind::QuotaExceeded).is_disk_full());
+        assert!(!io(std::io::ErrorKind::PermissionDenied).is_disk_full());
+        assert!(std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .and_then(|mut f| std::io::Write::write_all(&mut f, b"x"))
+            .map_err(|source| RecordError::Io {
+                path: "/dev/full".into(),
+                source
+            })
+            .unwrap_err()
+            .is_disk_full());
+    }
 }
