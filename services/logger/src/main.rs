@@ -48,7 +48,7 @@ fn write_failed(e: record::RecordError, file: &std::path::Path, disk_full: &mut 
     }
     let held = match span {
         Some((a, b, t)) => format!(
-            "the log is saved up to cycle {b} (t = {t:.3} s; this file holds cycles {a}..={b}), readable and exportable"
+            "the log is saved up to cycle {b} (t = {t:.3} s; this file holds cycles {a}..={b}, the last maybe in part), readable and exportable"
         ),
         None => "this file holds no cycle".to_string(),
     };
