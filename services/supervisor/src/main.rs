@@ -624,8 +624,9 @@ fn run() -> Result<(), Fatal> {
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    // the others end on their own after the last cycle; give them a moment
-    let until = Instant::now() + Duration::from_secs(5);
+    // the others end on their own after the last cycle: give them a moment (a run
+    // that failed or was stopped ends at once)
+    let until = Instant::now() + Duration::from_secs(if result.is_ok() { 5 } else { 0 });
     while Instant::now() < until && procs.iter_mut().any(|p| p.alive()) {
         std::thread::sleep(Duration::from_millis(10));
     }

@@ -164,9 +164,13 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
         .env(runtime::ENV_ROOT, &iox_root)
         .env(runtime::ENV_RUN_DIR, &run_dir);
     runtime::signals::dies_with_parent(&mut cmd);
-    let mut child = cmd
-        .spawn()
-        .map_err(|e| format!("cannot start {}: {e}", supervisor.display()))?;
+    let mut child = cmd.spawn().map_err(|e| {
+        format!(
+            "cannot start {}: {e}; {}",
+            supervisor.display(),
+            log_so_far(&record)
+        )
+    })?;
     let status = wait_forwarding_signals(&mut child)?;
     let wall = started.elapsed().as_secs_f64();
     let cpu_s = children_cpu_s() - cpu_before;
@@ -185,19 +189,19 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
         }
     }
     if let Some(line) = reaped {
-        return Err(format!("{line}; log so far: {}", record.display()));
+        return Err(format!("{line}; {}", log_so_far(&record)));
     }
     if let Some(sig) = runtime::signals::received() {
         return Err(format!(
-            "stopped by {}; log so far: {}",
+            "stopped by {}; {}",
             runtime::signals::name(sig),
-            record.display()
+            log_so_far(&record)
         ));
     }
     if !status.success() {
         return Err(format!(
-            "the deployment failed ({status}); log so far: {}",
-            record.display()
+            "the deployment failed ({status}); {}",
+            log_so_far(&record)
         ));
     }
     let summary = logfile::summarize(&record)?;
@@ -276,6 +280,19 @@ pub fn print(o: &Outcome) {
             "  dropped {} samples the logger could not take: the log is incomplete",
             summary.dropped
         );
+    }
+}
+
+/// What a failed run left of its log: the path, or, when the logger never wrote to
+/// the file reserved for it, nothing (the empty file is removed, so that the path
+/// can be used again).
+fn log_so_far(record: &Path) -> String {
+    match std::fs::metadata(record) {
+        Ok(m) if m.len() == 0 => {
+            let _ = std::fs::remove_file(record);
+            format!("no log was written (the empty {} is removed)", record.display())
+        }
+        _ => format!("log so far: {}", record.display()),
     }
 }
 
