@@ -205,12 +205,21 @@ impl ModelFile {
                 reason: e.to_string(),
             })?;
         if let Some(s) = m.sensor {
-            if s.aa_order > 8 || (s.aa_order > 0 && !(s.aa_cutoff.is_finite() && s.aa_cutoff > 0.0))
-            {
-                return Err(ModelError::Invalid {
-                    file: file.to_string(),
-                    reason: "invalid parameter `sensor.aa_cutoff`/`sensor.aa_order`: cut-off must be > 0, order 0..=8".into(),
-                });
+            let invalid = |reason: String| ModelError::Invalid {
+                file: file.to_string(),
+                reason,
+            };
+            if s.aa_order > 8 {
+                return Err(invalid(format!(
+                    "invalid parameter `sensor.aa_order` = {}: must be 0 (no filter) to 8",
+                    s.aa_order
+                )));
+            }
+            if s.aa_order > 0 && !(s.aa_cutoff > 0.0 && s.aa_cutoff <= 1e6) {
+                return Err(invalid(format!(
+                    "invalid parameter `sensor.aa_cutoff` = {}: must be > 0 and at most 1e6 Hz",
+                    physics::error::Short(s.aa_cutoff)
+                )));
             }
         }
         Ok(m)
@@ -283,5 +292,50 @@ mod tests {
         )
         .unwrap();
         assert_eq!(m.effects.second_harmonic_moment.unwrap().b2_cos, -0.02);
+    }
+
+    #[test]
+    fn parameters_beyond_the_physical_range_name_the_key_and_the_reason() {
+        let e = ModelFile::parse(&ISSUE_FORM.replace("0.03", "1e300"), "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "m.toml: invalid parameter `effects.coulomb_friction.c_s` = 1e300: beyond the physical range: at most 1e6 N in magnitude"
+        );
+        let e = ModelFile::parse(&ISSUE_FORM.replace("0.0062", "inf"), "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "m.toml: invalid parameter `actuator.tau_cs` = inf: must be finite and >= 0"
+        );
+        let e = ModelFile::parse(&ISSUE_FORM.replace("0.0062", "12.0"), "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`actuator.tau_cs` = 12: ") && e.contains("at most 1 s"),
+            "{e}"
+        );
+        let e = ModelFile::parse(
+            &format!("{ISSUE_FORM}[sensor]\naa_cutoff = 1e300\naa_order = 2\n"),
+            "m.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            "m.toml: invalid parameter `sensor.aa_cutoff` = 1e300: must be > 0 and at most 1e6 Hz"
+        );
+        let e = ModelFile::parse(
+            &format!("{ISSUE_FORM}[sensor]\naa_cutoff = 200.0\naa_order = 9\n"),
+            "m.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            "m.toml: invalid parameter `sensor.aa_order` = 9: must be 0 (no filter) to 8"
+        );
     }
 }

@@ -2,7 +2,7 @@
 //! and the end-effector force (4)/(5).
 
 use crate::effects::*;
-use crate::error::{finite, non_negative, positive, PhysicsError};
+use crate::error::{at_most, finite, non_negative, positive, PhysicsError};
 use serde::{Deserialize, Serialize};
 
 /// Velocity scale [rad/s] of the smoothed sign used for dry friction: `tanh(θ̇/ε)`.
@@ -14,6 +14,55 @@ pub const FRICTION_SMOOTHING: f64 = 2e-3;
 /// `−c_st` times it. The sign of the speed, decaying with `|θ̇w|` over `v_st`.
 pub fn stribeck_shape(theta_w_dot: f64, v_st: f64) -> f64 {
     (-(theta_w_dot / v_st).powi(2)).exp() * (theta_w_dot / FRICTION_SMOOTHING).tanh()
+}
+
+/// A parameter's physical range: the largest magnitude and the reason given when beyond.
+type Range = (f64, &'static str);
+const FORCE: Range = (1e6, "beyond the physical range: at most 1e6 N in magnitude");
+const STIFFNESS: Range = (1e6, "beyond the physical range: at most 1e6 N/rad");
+const DAMPING: Range = (1e6, "beyond the physical range: at most 1e6 N·s/rad");
+const INERTIA: Range = (1e6, "beyond the physical range: at most 1e6 N·s²/rad");
+const QUADRATIC: Range = (
+    1e6,
+    "beyond the physical range: at most 1e6 N/rad² in magnitude",
+);
+const ANGLE: Range = (
+    1e4,
+    "beyond the physical range: at most 1e4 rad in magnitude",
+);
+const ANGLE_RATE: Range = (
+    1e3,
+    "beyond the physical range: at most 1e3 rad/s in magnitude",
+);
+const DELAY: Range = (
+    1.0,
+    "beyond the physical range of a position drive's delay: at most 1 s",
+);
+const TIME: Range = (1e7, "beyond the physical range: at most 1e7 s");
+const RADIUS: Range = (10.0, "beyond the physical range of a drum: at most 10 m");
+const WINDING: Range = (
+    1.0,
+    "beyond the physical range: at most 1 m/rad in magnitude",
+);
+const COMPLIANCE: Range = (1.0, "beyond the physical range: at most 1 m/N in magnitude");
+const BACKLASH: Range = (
+    std::f64::consts::TAU,
+    "beyond the physical range: a dead band of at most one turn (6.28 rad)",
+);
+const FREQUENCY: Range = (1e6, "beyond the physical range: at most 1e6 rad/s");
+const DAMPING_RATIO: Range = (1e3, "beyond the physical range: at most 1e3");
+const RELATIVE_RATE: Range = (1.0, "beyond the physical range: at most 1 /s in magnitude");
+const SPEED: Range = (1e4, "beyond the physical range: at most 1e4 rad/s");
+
+/// A parameter's sign check (`positive`, `non_negative`, `finite`), then its range.
+fn check(
+    name: &'static str,
+    value: f64,
+    sign: fn(&'static str, f64) -> Result<(), PhysicsError>,
+    range: Range,
+) -> Result<(), PhysicsError> {
+    sign(name, value)?;
+    at_most(name, value, range.0, range.1)
 }
 
 /// The nominal actuator parameters: what a lab knows about its winch.
@@ -42,12 +91,12 @@ impl ActuatorParams {
         }
     }
 
-    /// Checks every parameter.
+    /// Checks every parameter: its sign and its physical range.
     pub fn validate(&self) -> Result<(), PhysicsError> {
-        positive("actuator.k_theta_r", self.k_theta_r)?;
-        finite("actuator.theta_0", self.theta_0)?;
-        non_negative("actuator.tau_cs", self.tau_cs)?;
-        positive("actuator.r0", self.r0)
+        check("actuator.k_theta_r", self.k_theta_r, positive, STIFFNESS)?;
+        check("actuator.theta_0", self.theta_0, finite, ANGLE)?;
+        check("actuator.tau_cs", self.tau_cs, non_negative, DELAY)?;
+        check("actuator.r0", self.r0, positive, RADIUS)
     }
 }
 
@@ -132,76 +181,147 @@ impl ActuatorModel {
         self.actuator.validate()?;
         let e = &self.effects;
         if let Some(x) = e.coulomb_friction {
-            non_negative("effects.coulomb_friction.c_s", x.c_s)?;
+            check("effects.coulomb_friction.c_s", x.c_s, non_negative, FORCE)?;
         }
         if let Some(x) = e.viscous_damping {
-            non_negative("effects.viscous_damping.c_w", x.c_w)?;
+            check("effects.viscous_damping.c_w", x.c_w, non_negative, DAMPING)?;
         }
         if let Some(x) = e.drum_inertia {
-            non_negative("effects.drum_inertia.inertia", x.inertia)?;
+            check(
+                "effects.drum_inertia.inertia",
+                x.inertia,
+                non_negative,
+                INERTIA,
+            )?;
         }
         if let Some(x) = e.angle_dependent_moment {
-            finite("effects.angle_dependent_moment.b_sin", x.b_sin)?;
-            finite("effects.angle_dependent_moment.b_cos", x.b_cos)?;
+            check(
+                "effects.angle_dependent_moment.b_sin",
+                x.b_sin,
+                finite,
+                FORCE,
+            )?;
+            check(
+                "effects.angle_dependent_moment.b_cos",
+                x.b_cos,
+                finite,
+                FORCE,
+            )?;
         }
         if let Some(x) = e.servo_delay {
-            non_negative("effects.servo_delay.tau", x.tau)?;
+            check("effects.servo_delay.tau", x.tau, non_negative, DELAY)?;
         }
         if let Some(x) = e.stiffness_change {
-            positive("effects.stiffness_change.k_theta_r", x.k_theta_r)?;
-            non_negative("effects.stiffness_change.at", x.at)?;
-            non_negative("effects.stiffness_change.ramp", x.ramp)?;
+            check(
+                "effects.stiffness_change.k_theta_r",
+                x.k_theta_r,
+                positive,
+                STIFFNESS,
+            )?;
+            check("effects.stiffness_change.at", x.at, non_negative, TIME)?;
+            check("effects.stiffness_change.ramp", x.ramp, non_negative, TIME)?;
         }
         if let Some(x) = e.spring_offset_change {
-            finite("effects.spring_offset_change.theta_0", x.theta_0)?;
-            non_negative("effects.spring_offset_change.at", x.at)?;
-            non_negative("effects.spring_offset_change.ramp", x.ramp)?;
+            check(
+                "effects.spring_offset_change.theta_0",
+                x.theta_0,
+                finite,
+                ANGLE,
+            )?;
+            check("effects.spring_offset_change.at", x.at, non_negative, TIME)?;
+            check(
+                "effects.spring_offset_change.ramp",
+                x.ramp,
+                non_negative,
+                TIME,
+            )?;
         }
         if let Some(x) = e.spring_nonlinearity {
-            finite("effects.spring_nonlinearity.k2", x.k2)?;
+            check("effects.spring_nonlinearity.k2", x.k2, finite, QUADRATIC)?;
         }
         if let Some(x) = e.winding_radius {
-            finite("effects.winding_radius.k_r", x.k_r)?;
+            check("effects.winding_radius.k_r", x.k_r, finite, WINDING)?;
         }
         if let Some(x) = e.backlash {
-            non_negative("effects.backlash.b", x.b)?;
+            check("effects.backlash.b", x.b, non_negative, BACKLASH)?;
         }
         if let Some(x) = e.force_sensor_bias {
-            finite("effects.force_sensor_bias.b0", x.b0)?;
+            check("effects.force_sensor_bias.b0", x.b0, finite, FORCE)?;
         }
         if let Some(x) = e.servo_dynamics {
-            positive("effects.servo_dynamics.omega", x.omega)?;
-            positive("effects.servo_dynamics.zeta", x.zeta)?;
+            check("effects.servo_dynamics.omega", x.omega, positive, FREQUENCY)?;
+            check(
+                "effects.servo_dynamics.zeta",
+                x.zeta,
+                positive,
+                DAMPING_RATIO,
+            )?;
         }
         if let Some(x) = e.radius_uncertainty {
-            finite("effects.radius_uncertainty.per_newton", x.per_newton)?;
-            finite(
+            check(
+                "effects.radius_uncertainty.per_newton",
+                x.per_newton,
+                finite,
+                COMPLIANCE,
+            )?;
+            check(
                 "effects.radius_uncertainty.settling_amplitude",
                 x.settling_amplitude,
+                finite,
+                RADIUS,
             )?;
-            finite(
+            check(
                 "effects.radius_uncertainty.settling_phase",
                 x.settling_phase,
+                finite,
+                ANGLE,
             )?;
         }
         if let Some(x) = e.spring_creep {
-            finite("effects.spring_creep.k_rate", x.k_rate)?;
-            finite("effects.spring_creep.theta_0_rate", x.theta_0_rate)?;
+            check(
+                "effects.spring_creep.k_rate",
+                x.k_rate,
+                finite,
+                RELATIVE_RATE,
+            )?;
+            check(
+                "effects.spring_creep.theta_0_rate",
+                x.theta_0_rate,
+                finite,
+                ANGLE_RATE,
+            )?;
         }
         if let Some(x) = e.lumped_disturbance {
-            non_negative("effects.lumped_disturbance.std", x.std)?;
-            positive(
+            check("effects.lumped_disturbance.std", x.std, non_negative, FORCE)?;
+            check(
                 "effects.lumped_disturbance.correlation_time",
                 x.correlation_time,
+                positive,
+                TIME,
             )?;
         }
         if let Some(x) = e.stribeck_friction {
-            non_negative("effects.stribeck_friction.c_st", x.c_st)?;
-            positive("effects.stribeck_friction.v_st", x.v_st)?;
+            check(
+                "effects.stribeck_friction.c_st",
+                x.c_st,
+                non_negative,
+                FORCE,
+            )?;
+            check("effects.stribeck_friction.v_st", x.v_st, positive, SPEED)?;
         }
         if let Some(x) = e.second_harmonic_moment {
-            finite("effects.second_harmonic_moment.b2_sin", x.b2_sin)?;
-            finite("effects.second_harmonic_moment.b2_cos", x.b2_cos)?;
+            check(
+                "effects.second_harmonic_moment.b2_sin",
+                x.b2_sin,
+                finite,
+                FORCE,
+            )?;
+            check(
+                "effects.second_harmonic_moment.b2_cos",
+                x.b2_cos,
+                finite,
+                FORCE,
+            )?;
         }
         Ok(())
     }
@@ -543,5 +663,41 @@ mod tests {
         let e = m.validate().unwrap_err().to_string();
         assert!(e.contains("effects.second_harmonic_moment.b2_cos"), "{e}");
         assert!(ActuatorModel::paper().validate().is_ok());
+    }
+
+    #[test]
+    fn parameters_beyond_the_physical_range_are_named_with_the_limit() {
+        let mut m = ActuatorModel::paper();
+        m.effects.coulomb_friction = Some(CoulombFriction { c_s: 1e300 });
+        assert_eq!(
+            m.validate().unwrap_err().to_string(),
+            "invalid parameter `effects.coulomb_friction.c_s` = 1e300: beyond the physical range: at most 1e6 N in magnitude"
+        );
+        m.effects.coulomb_friction = Some(CoulombFriction { c_s: 1e6 });
+        assert!(m.validate().is_ok());
+        let mut m = ActuatorModel::paper();
+        m.effects.angle_dependent_moment = Some(AngleDependentMoment {
+            b_sin: -2e6,
+            b_cos: 0.0,
+        });
+        let e = m.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("`effects.angle_dependent_moment.b_sin` = -2000000:"),
+            "{e}"
+        );
+        let mut m = ActuatorModel::paper();
+        m.actuator.tau_cs = 5.0;
+        let e = m.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("`actuator.tau_cs` = 5") && e.contains("at most 1 s"),
+            "{e}"
+        );
+        let mut m = ActuatorModel::paper();
+        m.actuator.r0 = 60.0;
+        let e = m.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("`actuator.r0` = 60") && e.contains("at most 10 m"),
+            "{e}"
+        );
     }
 }
