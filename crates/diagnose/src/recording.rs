@@ -9,6 +9,36 @@ pub const COLUMNS: [&str; 6] = ["t", "theta_c", "theta_s", "theta_w", "f", "f_c"
 /// Fewest rows the method works on (20 cross-validation blocks of at least 25 rows).
 pub const MIN_ROWS: usize = 500;
 
+/// The largest magnitude of each column ([`COLUMNS`]) and its unit: beyond any winch
+/// of a model basin (time: some three centuries, so that epoch seconds pass), and far
+/// enough below overflow that the fit's sums of squares of millions of rows stay exact.
+pub const LIMITS: [(f64, &str); 6] = [
+    (1e10, "s"),
+    (1e6, "rad"),
+    (1e6, "rad"),
+    (1e6, "rad"),
+    (1e6, "N"),
+    (1e6, "N"),
+];
+
+/// The sample interval the method works at [s]: 1 MHz to 1 Hz.
+pub const DT_RANGE: [f64; 2] = [1e-6, 1.0];
+
+/// What is wrong with value `v` of column `k` ([`COLUMNS`]), if anything.
+fn cell_problem(k: usize, v: f64, text: &str) -> Option<String> {
+    let (limit, unit) = LIMITS[k];
+    if !v.is_finite() {
+        Some(format!("`{text}` is not finite"))
+    } else if v.abs() > limit {
+        Some(format!(
+            "`{text}` is out of range: |{}| must be at most {limit:e} {unit}",
+            COLUMNS[k]
+        ))
+    } else {
+        None
+    }
+}
+
 /// A recording of one winch at a uniform rate.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Recording {
@@ -44,6 +74,24 @@ pub enum RecordingError {
         file: String,
         /// The column.
         column: &'static str,
+    },
+    /// The header line is not text.
+    #[error(
+        "{file}:1: the header is not UTF-8 text (byte {offset}); a CSV must be UTF-8 or ASCII"
+    )]
+    HeaderNotText {
+        /// File name.
+        file: String,
+        /// Byte offset of the first byte that is not UTF-8.
+        offset: usize,
+    },
+    /// The rows' sample interval is one the method cannot work at.
+    #[error("{file}: the mean sample interval is {dt:e} s; the method needs {} to {} s (a rate of 1 Hz to 1 MHz)", physics::error::Short(DT_RANGE[0]), physics::error::Short(DT_RANGE[1]))]
+    BadRate {
+        /// File name.
+        file: String,
+        /// The mean interval.
+        dt: f64,
     },
     /// A cell is not a finite number, a row is short, or time does not increase.
     #[error("{file}:{line}: column `{column}` (byte {offset}): {reason}")]
@@ -113,12 +161,12 @@ impl Recording {
         let mut prev = f64::NEG_INFINITY;
         for (v, label) in rows {
             for (k, x) in v.iter().enumerate() {
-                if !x.is_finite() {
+                if let Some(reason) = cell_problem(k, *x, &x.to_string()) {
                     return Err(RecordingError::BadRow {
                         file: file.into(),
                         row: label.clone(),
                         column: COLUMNS[k],
-                        reason: format!("{x} is not finite"),
+                        reason,
                     });
                 }
             }
@@ -138,14 +186,26 @@ impl Recording {
             r.f.push(v[4]);
             r.f_c.push(v[5]);
         }
-        if r.len() < MIN_ROWS {
+        r.checked(file)
+    }
+
+    /// The checks of the whole: enough rows, a sample interval the method works at.
+    fn checked(self, file: &str) -> Result<Self, RecordingError> {
+        if self.len() < MIN_ROWS {
             return Err(RecordingError::TooFewRows {
                 file: file.into(),
-                rows: r.len(),
+                rows: self.len(),
                 needed: MIN_ROWS,
             });
         }
-        Ok(r)
+        let dt = self.dt();
+        if !(DT_RANGE[0]..=DT_RANGE[1]).contains(&dt) {
+            return Err(RecordingError::BadRate {
+                file: file.into(),
+                dt,
+            });
+        }
+        Ok(self)
     }
 
     /// Mean sample interval [s].
@@ -187,12 +247,20 @@ impl Recording {
         Self::parse_csv(&bytes, &file)
     }
 
-    /// Parses CSV text; `file` names it in errors. Extra columns are ignored.
+    /// Parses CSV text; `file` names it in errors. Extra columns are ignored; a UTF-8
+    /// byte-order mark and CRLF line ends are accepted (byte offsets stay the file's).
     pub fn parse_csv(bytes: &[u8], file: &str) -> Result<Self, RecordingError> {
-        let mut lines = LineIter { bytes, pos: 0 };
-        let (hstart, header) = lines.next().unwrap_or((0, &[]));
-        let _ = hstart;
-        let header = std::str::from_utf8(header).unwrap_or("");
+        let bom = if bytes.starts_with(b"\xEF\xBB\xBF") {
+            3
+        } else {
+            0
+        };
+        let mut lines = LineIter { bytes, pos: bom };
+        let (hstart, header) = lines.next().unwrap_or((bom, &[]));
+        let header = std::str::from_utf8(header).map_err(|e| RecordingError::HeaderNotText {
+            file: file.to_string(),
+            offset: hstart + e.valid_up_to(),
+        })?;
         let names: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
         let mut idx = [usize::MAX; 6];
         for (k, col) in COLUMNS.iter().enumerate() {
@@ -237,8 +305,8 @@ impl Recording {
                         let v: f64 = s
                             .parse()
                             .map_err(|_| bad(c, cell_start, format!("`{s}` is not a number")))?;
-                        if !v.is_finite() {
-                            return Err(bad(c, cell_start, format!("`{s}` is not finite")));
+                        if let Some(reason) = cell_problem(target[c], v, s) {
+                            return Err(bad(c, cell_start, reason));
                         }
                         row[target[c]] = v;
                     }
@@ -290,14 +358,7 @@ impl Recording {
             f,
             f_c,
         };
-        if rec.len() < MIN_ROWS {
-            return Err(RecordingError::TooFewRows {
-                file: file.to_string(),
-                rows: rec.len(),
-                needed: MIN_ROWS,
-            });
-        }
-        Ok(rec)
+        rec.checked(file)
     }
 }
 
@@ -371,7 +432,7 @@ mod tests {
             .to_string();
         assert_eq!(
             e,
-            "run.log: winch 0 cycle 17: column `theta_s`: NaN is not finite"
+            "run.log: winch 0 cycle 17: column `theta_s`: `NaN` is not finite"
         );
         let mut back = rows.clone();
         back[40].0[0] = 0.1;
@@ -444,5 +505,122 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert_eq!(e, "s.csv: 20 data rows, the method needs at least 500");
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_crlf_are_accepted_and_offsets_stay_the_files() {
+        let s = csv(600, |i, l| {
+            if i == 10 {
+                l.replace(",4,", ",abc,")
+            } else {
+                l
+            }
+        })
+        .replace('\n', "\r\n");
+        let with_bom = [b"\xEF\xBB\xBF".as_slice(), s.as_bytes()].concat();
+        let ok = csv(600, |_, l| l).replace('\n', "\r\n");
+        let r = Recording::parse_csv(
+            &[b"\xEF\xBB\xBF".as_slice(), ok.as_bytes()].concat(),
+            "bom.csv",
+        )
+        .unwrap();
+        assert_eq!(r, Recording::parse_csv(ok.as_bytes(), "plain.csv").unwrap());
+        assert_eq!(r.len(), 600);
+        let e = Recording::parse_csv(&with_bom, "bom.csv").unwrap_err();
+        let off = 3 + s.find("abc").unwrap();
+        assert_eq!(
+            e.to_string(),
+            format!("bom.csv:12: column `f` (byte {off}): `abc` is not a number")
+        );
+    }
+
+    #[test]
+    fn values_beyond_a_winchs_range_name_the_cell() {
+        let s = csv(600, |i, l| {
+            if i == 40 {
+                l.replace(",4,", ",1e300,")
+            } else {
+                l
+            }
+        });
+        let e = Recording::parse_csv(s.as_bytes(), "big.csv").unwrap_err();
+        let off = s.find("1e300").unwrap();
+        assert_eq!(
+            e.to_string(),
+            format!("big.csv:42: column `f` (byte {off}): `1e300` is out of range: |f| must be at most 1e6 N")
+        );
+        let s = csv(600, |i, l| {
+            if i == 3 {
+                l.replace(",2,", ",-inf,")
+            } else {
+                l
+            }
+        });
+        let e = Recording::parse_csv(s.as_bytes(), "inf.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("inf.csv:5: column `theta_s` (byte ")
+                && e.ends_with("`-inf` is not finite"),
+            "{e}"
+        );
+        // 1e400 reads as infinity: not finite either
+        let s = csv(600, |i, l| {
+            if i == 0 {
+                l.replacen("0,", "1e400,", 1)
+            } else {
+                l
+            }
+        });
+        let e = Recording::parse_csv(s.as_bytes(), "t.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("t.csv:2: column `t`") && e.ends_with("`1e400` is not finite"),
+            "{e}"
+        );
+        // the limit itself passes; an extra column is not checked
+        let s = csv(600, |i, l| {
+            if i == 9 {
+                l.replace(",4,", ",-1e6,").replace(",x", ",1e300")
+            } else {
+                l
+            }
+        });
+        assert_eq!(
+            Recording::parse_csv(s.as_bytes(), "edge.csv").unwrap().f[9],
+            -1e6
+        );
+        let mut rows: Vec<([f64; 6], String)> = (0..600)
+            .map(|i| {
+                (
+                    [i as f64 * 0.005, 1.0, 1.0, 0.0, 8.0, 8.0],
+                    format!("winch 0 cycle {i}"),
+                )
+            })
+            .collect();
+        rows[5].0[3] = 3e6;
+        assert_eq!(
+            Recording::from_rows(&rows, "run.wlog").unwrap_err().to_string(),
+            "run.wlog: winch 0 cycle 5: column `theta_w`: `3000000` is out of range: |theta_w| must be at most 1e6 rad"
+        );
+    }
+
+    #[test]
+    fn a_header_that_is_not_text_and_a_rate_out_of_range_are_named() {
+        let mut b = b"t,theta_c,\xFF\xFEtheta_s,theta_w,f,f_c\n".to_vec();
+        b.extend_from_slice(csv(600, |_, l| l).split_once('\n').unwrap().1.as_bytes());
+        assert_eq!(
+            Recording::parse_csv(&b, "u16.csv").unwrap_err().to_string(),
+            "u16.csv:1: the header is not UTF-8 text (byte 10); a CSV must be UTF-8 or ASCII"
+        );
+        let mut s = String::from("t,theta_c,theta_s,theta_w,f,f_c\n");
+        for i in 0..600 {
+            s.push_str(&format!("{},1,2,3,4,5\n", i as f64 * 1e-9));
+        }
+        assert_eq!(
+            Recording::parse_csv(s.as_bytes(), "fast.csv").unwrap_err().to_string(),
+            "fast.csv: the mean sample interval is 1e-9 s; the method needs 1e-6 to 1 s (a rate of 1 Hz to 1 MHz)"
+        );
     }
 }

@@ -161,6 +161,53 @@ pub struct Diagnosis {
     pub series: Series,
 }
 
+impl Diagnosis {
+    /// Whether the results are numbers a user can act on: the models' forces finite on
+    /// every row, every figure and parameter finite, the corrected model in its physical
+    /// range. `Err` is one line naming the first that is not (the row by its time).
+    pub fn check(&self) -> Result<(), String> {
+        let s = &self.series;
+        for (what, f) in [
+            ("the given model's", &s.f_nominal),
+            ("the corrected model's", &s.f_corrected),
+        ] {
+            if let Some(i) = f.iter().position(|v| !v.is_finite()) {
+                let t = s.t.get(i).copied().unwrap_or(f64::NAN);
+                return Err(format!(
+                    "{what} force is {} at data row {} (t = {t} s): the model does not describe the recorded state there",
+                    f[i],
+                    i + 1
+                ));
+            }
+        }
+        let mut figures = vec![
+            ("rms_before".to_string(), self.rms_before),
+            ("rms_after".to_string(), self.rms_after),
+            ("servo_rms_before".to_string(), self.servo_rms_before),
+            ("servo_rms_after".to_string(), self.servo_rms_after),
+        ];
+        for e in &self.effects {
+            figures.push((format!("{}.rms_contribution", e.id), e.rms_contribution));
+            for (k, v) in &e.params {
+                figures.push((format!("{}.{k}", e.id), *v));
+            }
+            for (k, [lo, hi]) in &e.ci {
+                figures.push((format!("{}.{k} interval", e.id), *lo));
+                figures.push((format!("{}.{k} interval", e.id), *hi));
+            }
+        }
+        if let Some((name, v)) = figures.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!(
+                "the fit's `{name}` is {v}, not a number: the recording's values are beyond what the fit can resolve"
+            ));
+        }
+        self.corrected
+            .actuator_model()
+            .validate()
+            .map_err(|e| format!("the corrected model is not physical: {e}"))
+    }
+}
+
 /// Per-row series for plots.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Series {
@@ -1961,4 +2008,55 @@ fn summary_text(
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::{base_scenario, nominal_model};
+
+    fn recording() -> Recording {
+        let run = sim::run(&base_scenario(10.0, 2)).expect("the bench scenario runs");
+        Recording::from_daq(&run.daq)
+    }
+
+    #[test]
+    fn results_that_are_not_numbers_are_named() {
+        let rec = recording();
+        let d = diagnose(&rec, &nominal_model(), &Options::default(), &mut |_| {});
+        assert_eq!(d.check(), Ok(()));
+        let mut bad = d.clone();
+        bad.rms_before = f64::INFINITY;
+        assert_eq!(
+            bad.check().unwrap_err(),
+            "the fit's `rms_before` is inf, not a number: the recording's values are beyond what the fit can resolve"
+        );
+        let mut bad = d.clone();
+        bad.series.f_corrected[7] = f64::NAN;
+        let e = bad.check().unwrap_err();
+        assert!(
+            e.starts_with("the corrected model's force is NaN at data row 8 (t = "),
+            "{e}"
+        );
+        let mut bad = d.clone();
+        bad.corrected.effects.coulomb_friction = Some(CoulombFriction { c_s: 2e9 });
+        let e = bad.check().unwrap_err();
+        assert!(
+            e.starts_with("the corrected model is not physical: invalid parameter `effects.coulomb_friction.c_s` = 2e9"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_model_that_breaks_down_on_the_recording_is_named_at_the_row() {
+        // a winding slope that takes the drum radius to zero where θw = 1 rad
+        let mut rec = recording();
+        rec.theta_w[3000] = 1.0;
+        let mut model = nominal_model();
+        model.effects.winding_radius = Some(WindingRadius { k_r: -0.06 });
+        let d = diagnose(&rec, &model, &Options::default(), &mut |_| {});
+        let e = d.check().unwrap_err();
+        assert!(e.starts_with("the given model's force is "), "{e}");
+        assert!(e.contains(" at data row 3001 (t = "), "{e}");
+    }
 }

@@ -12,7 +12,7 @@ use std::time::Instant;
 #[derive(Args)]
 pub struct DiagnoseArgs {
     /// The recording: a CSV with header t,theta_c,theta_s,theta_w,f,f_c (extra columns
-    /// ignored).
+    /// ignored), or with --winch a run log.
     pub recording: PathBuf,
     /// The simulation's model of the winch (TOML: [actuator], [effects.<id>], [sensor]).
     #[arg(long)]
@@ -26,7 +26,7 @@ pub struct DiagnoseArgs {
     /// Write the corrected model (same form as --model) here.
     #[arg(long)]
     pub write_model: Option<PathBuf>,
-    /// Read RECORDING as a run log of ours and take this winch's cycles.
+    /// RECORDING is a run log of ours (it starts with `WINCHLOG`): take this winch's cycles.
     #[arg(long)]
     pub winch: Option<u8>,
     /// Seed of decoys and bootstrap.
@@ -115,15 +115,34 @@ pub fn run_diagnose(args: &DiagnoseArgs) -> Result<(), String> {
     let model = ModelFile::read(&args.model).map_err(|e| e.to_string())?;
     let mut bar = Progress::new("diagnose", args.quiet);
     bar.update(0.0);
-    let rec = match args.winch {
-        None => Recording::read_csv(&args.recording).map_err(|e| e.to_string())?,
-        Some(w) => from_run_log(&args.recording, w)?,
+    let name = args.recording.display().to_string();
+    let rec = match (args.winch, is_run_log(&args.recording)?) {
+        (None, false) => Recording::read_csv(&args.recording).map_err(|e| e.to_string())?,
+        (Some(w), true) => from_run_log(&args.recording, w)?,
+        (None, true) => {
+            let winches = record::runlog::read(&args.recording)
+                .map(|log| format!("winches {:?}", log.winches()))
+                .unwrap_or_else(|e| format!("which does not read: {e}"));
+            return Err(format!(
+                "{name}: this is a run log ({winches}), not a CSV: give --winch N to diagnose one winch of it"
+            ));
+        }
+        (Some(w), false) => {
+            return Err(format!(
+                "{name}: --winch {w} reads a run log, and this file is not one (it does not start with {:?}); for a CSV leave out --winch",
+                String::from_utf8_lossy(record::MAGIC)
+            ))
+        }
     };
     let opts = Options {
         seed: args.seed,
         ..Options::default()
     };
     let d = diagnose::diagnose(&rec, &model, &opts, &mut |f| bar.update(0.1 + 0.85 * f));
+    if let Err(e) = d.check() {
+        bar.finish();
+        return Err(format!("{name}: {e}"));
+    }
     if let Some(dir) = &args.out {
         diagnose::report::write(&d, &model, dir)
             .map_err(|e| format!("{}: cannot write the report: {e}", dir.display()))?;
@@ -140,6 +159,17 @@ pub fn run_diagnose(args: &DiagnoseArgs) -> Result<(), String> {
     }
     print!("{}", text(&d));
     Ok(())
+}
+
+/// Whether the file at `path` is a run log of ours: it starts with the log's magic
+/// bytes (whatever its name).
+fn is_run_log(path: &std::path::Path) -> Result<bool, String> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(record::MAGIC.len());
+    std::fs::File::open(path)
+        .and_then(|f| f.take(record::MAGIC.len() as u64).read_to_end(&mut head))
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    Ok(head == record::MAGIC)
 }
 
 /// One winch of a run log as a recording. A cycle without a logged command holds

@@ -201,6 +201,31 @@ fn bad_input_is_one_line_naming_the_place_and_a_failure_exit() {
             "effects.coulomb_friction.c_s",
             "bad-value",
         ),
+        // issue 11, finding 13: absurd magnitudes are named where they are
+        (
+            edit_line(&ok, 42, ",8,8", ",1e300,8"),
+            MODEL.into(),
+            "rec.csv:42: column `f` (byte ",
+            "huge-cell",
+        ),
+        (
+            edit_line(&ok, 42, ",8,8", ",inf,8"),
+            MODEL.into(),
+            "rec.csv:42: column `f`",
+            "inf-cell",
+        ),
+        (
+            ok.clone(),
+            format!("{MODEL}[effects.coulomb_friction]\nc_s = 1e300\n"),
+            "model.toml: invalid parameter `effects.coulomb_friction.c_s` = 1e300: beyond the physical range: at most 1e6 N in magnitude",
+            "huge-key",
+        ),
+        (
+            ok.clone(),
+            MODEL.replace("0.0062", "1e9"),
+            "model.toml: invalid parameter `actuator.tau_cs` = 1e9: beyond the physical range of a position drive's delay: at most 1 s",
+            "huge-delay-key",
+        ),
     ];
     for (csv, model, expect, name) in cases {
         let (code, stderr) = bad(&csv, &model, name);
@@ -214,4 +239,147 @@ fn bad_input_is_one_line_naming_the_place_and_a_failure_exit() {
         };
         assert!(stderr.contains(file), "{name}: {stderr}");
     }
+}
+
+/// Issue 11, finding 13: a model in range that breaks down on the recorded state (a
+/// winding slope that takes the drum radius to zero at θw = 1 rad) is an error naming
+/// the row, and nothing is written.
+#[test]
+fn a_model_that_breaks_down_on_the_recording_names_the_row_and_writes_nothing() {
+    let lines: Vec<String> = good_csv(800)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i + 1 == 302 {
+                let mut c: Vec<&str> = l.split(',').collect();
+                c[3] = "1";
+                c.join(",")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    let d = dir("breakdown");
+    let (csv, model, json) = (d.join("rec.csv"), d.join("model.toml"), d.join("d.json"));
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    std::fs::write(
+        &model,
+        format!("{MODEL}[effects.winding_radius]\nk_r = -0.06\n"),
+    )
+    .unwrap();
+    let (code, stdout, stderr) = winch(&[
+        "diagnose",
+        csv.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    assert!(
+        stderr.contains("rec.csv: the given model's force is ")
+            && stderr.contains(" at data row 301 (t = 1.5 s)"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stdout.is_empty(), "{stdout}");
+    assert!(!json.exists());
+}
+
+/// Issue 11, finding 14: a UTF-8 byte-order mark and CRLF line ends read as the plain file.
+#[test]
+fn a_csv_with_a_byte_order_mark_and_crlf_reads_as_the_plain_one() {
+    let d = dir("bom");
+    let plain = good_csv(800);
+    let (a, b, model) = (d.join("plain.csv"), d.join("bom.csv"), d.join("model.toml"));
+    std::fs::write(&a, &plain).unwrap();
+    std::fs::write(
+        &b,
+        [
+            b"\xEF\xBB\xBF".as_slice(),
+            plain.replace('\n', "\r\n").as_bytes(),
+        ]
+        .concat(),
+    )
+    .unwrap();
+    std::fs::write(&model, MODEL).unwrap();
+    let run = |p: &Path| {
+        winch(&[
+            "diagnose",
+            p.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--quiet",
+        ])
+    };
+    let (code_a, out_a, err_a) = run(&a);
+    let (code_b, out_b, err_b) = run(&b);
+    assert_eq!((code_a, code_b), (0, 0), "{err_a}{err_b}");
+    assert!(out_a.starts_with("800 rows"), "{out_a}");
+    assert_eq!(out_a, out_b);
+}
+
+/// Issue 11, finding 16: a run log (told by its magic bytes, whatever its name) without
+/// `--winch` says so and lists its winches; `--winch` on a CSV says it needs a run log.
+#[test]
+fn a_run_log_without_winch_and_a_csv_with_winch_say_what_to_do() {
+    use msgs::{LogEntry, Sensor, Tick};
+    let d = dir("runlog");
+    let log = d.join("x.wlog");
+    let header = record::LogHeader::new("", "two", 1, record::MODE_LOCKSTEP);
+    let mut w = record::LogWriter::create(&log, &header).unwrap();
+    for stamp in 0..3u64 {
+        w.append(&LogEntry::Tick(Tick {
+            stamp,
+            t: stamp as f64 * 0.005,
+            ..Tick::default()
+        }))
+        .unwrap();
+        for i in [0u8, 2] {
+            w.append(&LogEntry::Sensor(
+                i,
+                Sensor {
+                    stamp,
+                    valid: 1,
+                    ..Sensor::default()
+                },
+            ))
+            .unwrap();
+        }
+    }
+    w.flush().unwrap();
+    drop(w);
+    let disguised = d.join("x.csv");
+    std::fs::copy(&log, &disguised).unwrap();
+    let model = d.join("model.toml");
+    std::fs::write(&model, MODEL).unwrap();
+    let m = model.to_str().unwrap();
+    for p in [&log, &disguised] {
+        let (code, _, stderr) = winch(&["diagnose", p.to_str().unwrap(), "--model", m]);
+        assert_eq!(code, 1, "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "{}: this is a run log (winches [0, 2]), not a CSV: give --winch N",
+                p.display()
+            )),
+            "{stderr}"
+        );
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    }
+    let csv = d.join("rec.csv");
+    std::fs::write(&csv, good_csv(800)).unwrap();
+    let (code, _, stderr) = winch(&[
+        "diagnose",
+        csv.to_str().unwrap(),
+        "--model",
+        m,
+        "--winch",
+        "0",
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("rec.csv: --winch 0 reads a run log, and this file is not one (it does not start with \"WINCHLOG\"); for a CSV leave out --winch"),
+        "{stderr}"
+    );
 }
