@@ -179,9 +179,15 @@ impl ModelFile {
     /// Parses and validates TOML text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, ModelError> {
         let m: ModelFile = toml::from_str(text).map_err(|e| {
-            let offset = e.span().map_or(0, |s| s.start).min(text.len());
+            let mut offset = e.span().map_or(0, |s| s.start).min(text.len());
+            while !text.is_char_boundary(offset) {
+                offset -= 1;
+            }
             let line = text[..offset].matches('\n').count() + 1;
-            let table = text[..offset]
+            // the table the error is in: the last header up to the error's line (a
+            // missing key is reported at its table's header)
+            let line_end = text[offset..].find('\n').map_or(text.len(), |p| offset + p);
+            let table = text[..line_end]
                 .lines()
                 .rev()
                 .find_map(|l| {
@@ -194,7 +200,10 @@ impl ModelFile {
                 file: file.to_string(),
                 line,
                 offset,
-                message: e.message().trim().replace('\n', " "),
+                message: match e.message().trim() {
+                    "" => "a value is missing or malformed here".to_string(),
+                    m => m.replace('\n', " "),
+                },
                 table,
             }
         })?;
@@ -215,9 +224,9 @@ impl ModelFile {
                     s.aa_order
                 )));
             }
-            if s.aa_order > 0 && !(s.aa_cutoff > 0.0 && s.aa_cutoff <= 1e6) {
+            if !(1e-2..=1e6).contains(&s.aa_cutoff) {
                 return Err(invalid(format!(
-                    "invalid parameter `sensor.aa_cutoff` = {}: must be > 0 and at most 1e6 Hz",
+                    "invalid parameter `sensor.aa_cutoff` = {}: must be 0.01 to 1e6 Hz",
                     physics::error::Short(s.aa_cutoff)
                 )));
             }
@@ -295,6 +304,24 @@ mod tests {
     }
 
     #[test]
+    fn a_missing_key_is_placed_in_its_table_and_a_missing_value_is_said() {
+        let two = "[actuator]\nk_theta_r = 8.235\ntheta_0 = 0.3\ntau_cs = 0.0062\nr0 = 0.06\n[effects.angle_dependent_moment]\nb_sin = 1.0\nb_cos = 2.0\n[effects.servo_delay]\n";
+        assert_eq!(
+            ModelFile::parse(two, "m.toml").unwrap_err().to_string(),
+            "m.toml:9: missing field `tau` in [effects.servo_delay] (byte 126)"
+        );
+        let cut = format!("{ISSUE_FORM}[sensor]\naa_cutoff = 200.0\naa_order = ");
+        let e = ModelFile::parse(&cut, "m.toml").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "m.toml:10: a value is missing or malformed here in [sensor] (byte {})",
+                cut.len()
+            )
+        );
+    }
+
+    #[test]
     fn parameters_beyond_the_physical_range_name_the_key_and_the_reason() {
         let e = ModelFile::parse(&ISSUE_FORM.replace("0.03", "1e300"), "m.toml")
             .unwrap_err()
@@ -325,7 +352,18 @@ mod tests {
         .to_string();
         assert_eq!(
             e,
-            "m.toml: invalid parameter `sensor.aa_cutoff` = 1e300: must be > 0 and at most 1e6 Hz"
+            "m.toml: invalid parameter `sensor.aa_cutoff` = 1e300: must be 0.01 to 1e6 Hz"
+        );
+        // found by the fuzz bench: a subnormal cut-off made the filter's delay infinite
+        let e = ModelFile::parse(
+            &format!("{ISSUE_FORM}[sensor]\naa_cutoff = 1e-320\naa_order = 2\n"),
+            "m.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            "m.toml: invalid parameter `sensor.aa_cutoff` = 1e-320: must be 0.01 to 1e6 Hz"
         );
         let e = ModelFile::parse(
             &format!("{ISSUE_FORM}[sensor]\naa_cutoff = 200.0\naa_order = 9\n"),
