@@ -202,7 +202,7 @@ fn main() {
     let full = models[3].clone();
     out.push(fuzz::run(
         "diagnose-run",
-        fuzz::count(40).min(200),
+        fuzz::count(200).min(2000),
         Duration::from_secs(30),
         |rng| {
             let mut csv = String::from_utf8(csvs[rng.below(3)].clone()).expect("text");
