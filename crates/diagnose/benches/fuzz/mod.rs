@@ -668,7 +668,7 @@ pub fn run_isolated(
                 if relayed.insert(l.to_string()) {
                     println!("{l}\n{first}");
                 }
-            } else if l.starts_with("  ") {
+            } else if !l.starts_with("FUZZP ") && !l.starts_with("FUZZSUM ") {
                 println!("{l}");
             }
         }
@@ -693,6 +693,12 @@ pub fn run_isolated(
         }
         add(&mut sum, &f[1..]);
         sum.inputs += 1;
+        if stdout.contains(": HANG: ") {
+            // the child's watchdog ended it; the input is said above
+            sum.hangs += 1;
+            from = f[0] + 1;
+            continue;
+        }
         sum.crashes += 1;
         let input = gen(&mut Rng::new(seed().wrapping_mul(0x1000_0000_01B3) ^ f[0]));
         let stderr = String::from_utf8_lossy(&out.stderr);
