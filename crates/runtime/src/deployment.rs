@@ -462,6 +462,14 @@ impl Deployment {
                 ),
             ));
         }
+        // first: what follows builds per-winch things
+        let n = self.winches();
+        if n == 0 || n > msgs::MAX_WINCHES {
+            return Err(bad(
+                "world.winches",
+                format!("{n} winches; 1 to {} are supported", msgs::MAX_WINCHES),
+            ));
+        }
         if !(s.rate_hz.is_finite() && s.rate_hz > 0.0) {
             return Err(bad(
                 "deployment.rate_hz",
@@ -577,13 +585,6 @@ impl Deployment {
         let sc = self.scenario();
         // the world and the estimator/controller must be buildable
         if self.has_platform() {
-            let n = self.winches();
-            if n == 0 || n > msgs::MAX_WINCHES {
-                return Err(bad(
-                    "world.winches",
-                    format!("{n} winches; 1 to {} are supported", msgs::MAX_WINCHES),
-                ));
-            }
             if self.actuator.is_some() || self.effects.is_some() {
                 return Err(bad(
                     "actuator",
@@ -640,10 +641,10 @@ impl Deployment {
 
     /// The number of force-controlled winches.
     pub fn winches(&self) -> usize {
-        if self.has_platform() {
-            self.lab_winches().len()
-        } else {
-            1
+        match (self.has_platform(), self.winch.len()) {
+            (false, _) => 1,
+            (true, 0) => self.world.winches.unwrap_or(4),
+            (true, n) => n,
         }
     }
 

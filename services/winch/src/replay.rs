@@ -114,7 +114,8 @@ pub fn run(a: &ReplayArgs) -> Result<(), String> {
             a.file.display()
         ));
     }
-    if let Ok(rec) = runtime::Deployment::parse(&files.header.deployment, "the recorded deployment") {
+    if let Ok(rec) = runtime::Deployment::parse(&files.header.deployment, "the recorded deployment")
+    {
         if rec.deployment.rate_hz != dep.deployment.rate_hz {
             return Err(format!(
                 "{origin}: rate_hz = {} Hz, the log {} ran at {} Hz; a replay needs the log's rate",

@@ -290,7 +290,10 @@ fn log_so_far(record: &Path) -> String {
     match std::fs::metadata(record) {
         Ok(m) if m.len() == 0 => {
             let _ = std::fs::remove_file(record);
-            format!("no log was written (the empty {} is removed)", record.display())
+            format!(
+                "no log was written (the empty {} is removed)",
+                record.display()
+            )
         }
         _ => format!("log so far: {}", record.display()),
     }
