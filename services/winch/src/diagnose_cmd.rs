@@ -177,16 +177,29 @@ fn is_run_log(path: &std::path::Path) -> Result<bool, String> {
 /// by the method and is held likewise.
 fn from_run_log(path: &std::path::Path, w: u8) -> Result<Recording, String> {
     let name = path.display().to_string();
-    let log = record::runlog::read(path).map_err(|e| e.to_string())?;
+    // every segment of the run (a logger restart starts a new one)
+    let (log, _) = record::runlog::read_run(path).map_err(|e| e.to_string())?;
     let winches = log.winches();
     if !winches.contains(&w) {
         return Err(format!(
             "{name}: --winch {w}: the log has winches {winches:?}"
         ));
     }
+    // the method needs evenly spaced rows: the longest stretch without a missing
+    // cycle (an outage of the logger, damaged frames), said when it is not all
+    let all = log.rows(w);
+    let stretch = longest_stretch(&all);
+    if stretch.len() < all.len() {
+        let (a, b) = (stretch[0].stamp, stretch[stretch.len() - 1].stamp);
+        eprintln!(
+            "winch: note: {name}: winch {w} has rows missing (a logger outage or damaged frames); diagnosing its longest stretch without a gap, cycles {a}..={b} ({} of {} rows)",
+            stretch.len(),
+            all.len()
+        );
+    }
     let mut rows = Vec::new();
     let (mut th_c, mut f_c) = (f64::NAN, f64::NAN);
-    for r in log.rows(w) {
+    for r in stretch {
         if r.theta_c.is_finite() {
             th_c = r.theta_c;
         } else if !th_c.is_finite() {
@@ -203,6 +216,20 @@ fn from_run_log(path: &std::path::Path, w: u8) -> Result<Recording, String> {
         ));
     }
     Recording::from_rows(&rows, &name).map_err(|e| e.to_string())
+}
+
+/// The longest run of rows with consecutive cycles.
+fn longest_stretch(rows: &[record::runlog::Row]) -> &[record::runlog::Row] {
+    let (mut best, mut start) = (0..0, 0);
+    for i in 1..=rows.len() {
+        if i == rows.len() || rows[i].stamp != rows[i - 1].stamp + 1 {
+            if i - start > best.len() {
+                best = start..i;
+            }
+            start = i;
+        }
+    }
+    &rows[best]
 }
 
 /// The console summary.
@@ -404,5 +431,26 @@ mod tests {
             "{e}"
         );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_longest_stretch_without_a_gap_is_diagnosed() {
+        let row = |stamp| record::runlog::Row {
+            stamp,
+            t: stamp as f64,
+            theta_c: 0.0,
+            theta_s: 0.0,
+            theta_w: 0.0,
+            f: 0.0,
+            f_c: 0.0,
+        };
+        let rows: Vec<_> = [0, 1, 2, 5, 6, 7, 8, 10].into_iter().map(row).collect();
+        let s = longest_stretch(&rows);
+        assert_eq!(
+            s.iter().map(|r| r.stamp).collect::<Vec<_>>(),
+            vec![5, 6, 7, 8]
+        );
+        assert!(longest_stretch(&[]).is_empty());
+        assert_eq!(longest_stretch(&rows[..3]).len(), 3);
     }
 }
