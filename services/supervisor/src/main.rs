@@ -5,8 +5,9 @@
 //! window, exponential backoff, startup timeout, heartbeat deadline), cleaning the
 //! stale iceoryx2 resources of the dead process before its successor starts; stops
 //! them all at once (SIGTERM to each process group) when the run ends, on Ctrl-C,
-//! SIGTERM or SIGHUP, or when `winch` dies; a process it started dies with it. With `WINCH_RUN_DIR` set it
-//! keeps `status.json` there for `winch status` and `winch top`.
+//! SIGTERM or SIGHUP, or when `winch` dies; a process it started dies with it. A hot
+//! swap is a transaction (`swap`). With `WINCH_RUN_DIR` set it keeps `status.json`
+//! there for `winch status` and `winch top`.
 //!
 //! `supervisor --config FILE [--log FILE]`; exits 0 when the master (fake-hardware)
 //! completed the run.

@@ -92,10 +92,11 @@ fn shm_files(prefix: &str) -> Vec<String> {
 }
 
 /// A run whose `winch` has died: its run directory (named after that process) and
-/// namespace (`winch_<pid>_`, the default).
+/// namespace (`winch_<pid>_`, the default, or a replay's `winch_replay_<pid>_`).
 struct Stale {
     pid: u32,
     run_dir: Option<PathBuf>,
+    prefix: String,
 }
 
 /// The runs of this machine whose `winch` is gone.
@@ -105,27 +106,41 @@ fn stale_runs() -> Vec<Stale> {
     let dirs = std::fs::read_dir(&tmp).into_iter().flatten().flatten();
     for e in dirs {
         let name = e.file_name().to_string_lossy().to_string();
-        // winch-run-<pid>-<unix ms>
-        let pid = name
-            .strip_prefix("winch-run-")
-            .and_then(|r| r.split('-').next())
-            .and_then(|p| p.parse::<u32>().ok());
+        // winch-run-<pid>-<unix ms> (a run), winch-replay-<pid> (a replay)
+        let (kind, rest) = match (
+            name.strip_prefix("winch-run-"),
+            name.strip_prefix("winch-replay-"),
+        ) {
+            (Some(r), _) => ("winch_", r),
+            (_, Some(r)) => ("winch_replay_", r),
+            _ => continue,
+        };
+        let pid = rest.split('-').next().and_then(|p| p.parse::<u32>().ok());
         if let Some(pid) = pid.filter(|&p| !runtime::signals::alive(p)) {
             out.push(Stale {
                 pid,
                 run_dir: Some(e.path()),
+                prefix: format!("{kind}{pid}_"),
             });
         }
     }
-    // namespaces without a run directory: winch_<pid>_…
+    // namespaces without a run directory: winch_<pid>_…, winch_replay_<pid>_…
     for f in shm_files("winch_") {
-        let pid = f
-            .strip_prefix("winch_")
-            .and_then(|r| r.split('_').next())
-            .and_then(|p| p.parse::<u32>().ok());
+        let rest = f.strip_prefix("winch_").unwrap_or_default();
+        let (kind, rest) = match rest.strip_prefix("replay_") {
+            Some(r) => ("winch_replay_", r),
+            None => ("winch_", rest),
+        };
+        let pid = rest.split('_').next().and_then(|p| p.parse::<u32>().ok());
         if let Some(pid) = pid.filter(|&p| !runtime::signals::alive(p)) {
-            if !out.iter().any(|s| s.pid == pid) {
-                out.push(Stale { pid, run_dir: None });
+            let prefix = format!("{kind}{pid}_");
+            if !out.iter().any(|s| s.prefix == prefix) {
+                // (a run directory's namespace is cleaned with it)
+                out.push(Stale {
+                    pid,
+                    run_dir: None,
+                    prefix,
+                });
             }
         }
     }
@@ -142,7 +157,7 @@ fn clean_stale(dry_run: bool) -> Vec<String> {
             .as_ref()
             .map(|st| st.iox_prefix.clone())
             .filter(|p| !p.is_empty())
-            .unwrap_or_else(|| format!("winch_{}_", s.pid));
+            .unwrap_or_else(|| s.prefix.clone());
         let root = status
             .as_ref()
             .map(|st| PathBuf::from(&st.iox_root))

@@ -116,6 +116,7 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
         std::fs::create_dir_all(parent)
             .map_err(|e| format!("{}: cannot create: {e}", parent.display()))?;
     }
+    let supervisor = sibling("supervisor")?;
     // the path is this run's from here (taken atomically: of two runs started at once
     // one is refused), and no segment of an earlier run lies beside it
     if let Some(stale) = runlog::segments_beside(&record).first() {
@@ -149,7 +150,6 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
     let iox_root = std::env::var(runtime::ENV_ROOT)
         .map(PathBuf::from)
         .unwrap_or_else(|_| run_dir.join("iox2"));
-    let supervisor = sibling("supervisor")?;
     // SIGTERM and SIGHUP stop the run as Ctrl-C does: the supervisor is told and
     // ends it; if this process dies anyway, the supervisor gets SIGTERM
     runtime::signals::handle_stop_signals()?;
