@@ -65,12 +65,20 @@ fn stop_all(pids: &[u32]) -> (usize, usize) {
 
 /// Removes what the dead nodes of namespace `prefix` / `root` left; says what.
 fn clean_namespace(prefix: &str, root: &Path) -> String {
-    // this process's own namespace from here on: nothing else of it runs any more
+    let before = shm_files(prefix).len();
+    // the namespace is this process's for the clean-up only: a run it starts next
+    // keeps its own
+    let saved = [runtime::ENV_PREFIX, runtime::ENV_ROOT].map(|k| (k, std::env::var_os(k)));
     std::env::set_var(runtime::ENV_PREFIX, prefix);
     std::env::set_var(runtime::ENV_ROOT, root);
-    let before = shm_files(prefix).len();
     let nodes = runtime::cleanup_dead_nodes().unwrap_or(0);
     let _ = runtime::remove_domain_leftovers();
+    for (k, v) in saved {
+        match v {
+            Some(v) => std::env::set_var(k, v),
+            None => std::env::remove_var(k),
+        }
+    }
     // what iceoryx2 does not know of (a file of a node that never registered)
     for f in shm_files(prefix) {
         let _ = std::fs::remove_file(Path::new("/dev/shm").join(f));
@@ -212,4 +220,25 @@ pub fn run(a: &CleanArgs) -> Result<(), String> {
         println!("{l}");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cleaning_a_namespace_leaves_this_process_in_its_own() {
+        // a dead run's clean-up must not leave its prefix to the run started next
+        // (it did: a `winch up` ran in the namespace of a dead replay it had cleaned)
+        std::env::set_var(runtime::ENV_PREFIX, "clean_test_own_");
+        let dir = std::env::temp_dir().join(format!("winch-clean-test-{}", std::process::id()));
+        let line = clean_namespace("clean_test_dead_", &dir.join("iox2"));
+        assert!(line.contains("clean_test_dead_"), "{line}");
+        assert_eq!(
+            std::env::var(runtime::ENV_PREFIX).as_deref(),
+            Ok("clean_test_own_")
+        );
+        assert!(std::env::var_os(runtime::ENV_ROOT).is_none());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
