@@ -203,10 +203,11 @@ fn clean_stale(dry_run: bool) -> Vec<String> {
     lines
 }
 
-/// Before a run: cleans up after earlier runs whose `winch` is gone, one line each.
+/// Before a run: cleans up after earlier runs whose `winch` is gone, one line each
+/// on stdout (an error of the run stays the one line on stderr).
 pub fn before_run() {
     for l in clean_stale(false) {
-        eprintln!("winch: {l}");
+        println!("winch: {l}");
     }
 }
 

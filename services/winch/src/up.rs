@@ -70,7 +70,6 @@ fn children_cpu_s() -> f64 {
 
 /// Runs a deployment under the supervisor and reads its result.
 pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
-    crate::clean::before_run();
     let text = std::fs::read_to_string(&a.config)
         .map_err(|e| format!("{}: cannot read: {e}", a.config.display()))?;
     let mut overrides: Vec<(&str, &str, toml::Value)> = Vec::new();
@@ -117,6 +116,8 @@ pub fn execute(a: &UpArgs) -> Result<Outcome, String> {
             .map_err(|e| format!("{}: cannot create: {e}", parent.display()))?;
     }
     let supervisor = sibling("supervisor")?;
+    // what runs of a dead `winch` left goes first (a note on stdout for each)
+    crate::clean::before_run();
     // the path is this run's from here (taken atomically: of two runs started at once
     // one is refused), and no segment of an earlier run lies beside it
     if let Some(stale) = runlog::segments_beside(&record).first() {
