@@ -4,29 +4,11 @@
 //! process running and nothing in /dev/shm; `winch clean` removes what a dead
 //! `winch` left.
 
-use e2e::{deployment, pid_of, signal, Sandbox};
-use runtime::supervision::{ProcState, Status};
+use e2e::{all_running, deployment, finish, pid_of, signal, text, Sandbox};
+use runtime::supervision::Status;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
-
-fn finish(child: Child) -> (bool, String) {
-    let out = child.wait_with_output().unwrap();
-    (
-        out.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
-}
-
-fn all_running(s: &Status) -> bool {
-    s.processes
-        .iter()
-        .all(|p| p.state == ProcState::Running && p.cycle.is_some())
-}
 
 /// Waits up to `timeout` until none of `pids` runs; returns the ones that still do.
 fn wait_gone(pids: &[u32], timeout: Duration) -> Vec<u32> {
@@ -52,14 +34,7 @@ fn swap(sb: &Sandbox, binary: Option<&Path>) -> (bool, String) {
         c.arg("--binary").arg(b);
     }
     let out = c.output().unwrap();
-    (
-        out.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
+    (out.status.success(), text(&out))
 }
 
 /// The largest estimate age [cycles] of winch 0's commands from cycle `from` on.
@@ -256,11 +231,11 @@ fn sigkill_of_winch_ends_the_run_and_winch_clean_removes_its_directory() {
     // `winch up`, which a parallel test may start first)
     let existed = dir.exists();
     let out = sb.winch(&["clean"]);
-    let text = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(out.status.success(), "{text}");
-    assert!(!dir.exists(), "{} stays: {text}", dir.display());
+    let said = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{said}");
+    assert!(!dir.exists(), "{} stays: {said}", dir.display());
     if existed {
-        assert!(text.contains(&format!("winch pid {winch_pid}")), "{text}");
+        assert!(said.contains(&format!("winch pid {winch_pid}")), "{said}");
     }
 }
 
@@ -404,11 +379,6 @@ fn a_run_whose_estimator_hung_and_controller_crashed_replays_bit_for_bit() {
         "{cold_estimates} {cold_commands}"
     );
     let out = sb.winch(&["replay", log.to_str().unwrap(), "--check"]);
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", text(&out));
     assert!(sb.shm_leftovers().is_empty(), "{:?}", sb.shm_leftovers());
 }

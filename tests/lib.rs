@@ -108,12 +108,7 @@ impl Sandbox {
         ];
         args.extend_from_slice(extra);
         let out = self.winch(&args);
-        assert!(
-            out.status.success(),
-            "winch up failed: {}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert!(out.status.success(), "winch up failed: {}", text(&out));
         String::from_utf8_lossy(&out.stdout).to_string()
     }
 
@@ -208,6 +203,28 @@ pub fn check_config_errors(exe: &str) {
     let err = run(&["--config", bad.to_str().unwrap(), "--winch", "0"]);
     assert!(err.contains("rat_hz") && err.contains("bad.toml"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A finished command's standard output and error, in that order.
+pub fn text(out: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// Waits for a started child; returns whether it succeeded and what it said.
+pub fn finish(child: std::process::Child) -> (bool, String) {
+    let out = child.wait_with_output().expect("the child is waited for");
+    (out.status.success(), text(&out))
+}
+
+/// Whether every process of the deployment runs and has done a cycle.
+pub fn all_running(s: &runtime::supervision::Status) -> bool {
+    s.processes
+        .iter()
+        .all(|p| p.state == runtime::supervision::ProcState::Running && p.cycle.is_some())
 }
 
 /// Sends `signal` to a process.

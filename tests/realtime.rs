@@ -54,11 +54,7 @@ fn a_realtime_run_takes_its_scheduling_from_the_deployment() {
         ],
     );
     let s = sb
-        .wait_status(Duration::from_secs(30), |s| {
-            s.processes
-                .iter()
-                .all(|p| p.state == ProcState::Running && p.cycle.is_some())
-        })
+        .wait_status(Duration::from_secs(30), e2e::all_running)
         .expect("every process runs");
     let mut seen = BTreeMap::new();
     for p in &s.processes {

@@ -2,21 +2,9 @@
 //! restarted within its limits, a process whose policy is never ends the run, and a
 //! crash loop stops at max_restarts.
 
-use e2e::{deployment, pid_of, signal, Sandbox};
+use e2e::{all_running, deployment, finish, pid_of, signal, Sandbox};
 use runtime::supervision::ProcState;
 use std::time::{Duration, Instant};
-
-fn finish(child: std::process::Child) -> (bool, String) {
-    let out = child.wait_with_output().unwrap();
-    (
-        out.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
-}
 
 fn running(s: &runtime::supervision::Status, label: &str) -> bool {
     s.processes
@@ -40,13 +28,8 @@ fn killed_and_hung_processes_are_restarted_within_a_second() {
     );
     let log = sb.path("run.wlog");
     let child = sb.spawn_up(&cfg, &["--realtime", "--record", log.to_str().unwrap()]);
-    let all_up = |s: &runtime::supervision::Status| {
-        s.processes
-            .iter()
-            .all(|p| p.state == ProcState::Running && p.cycle.is_some())
-    };
     let s = sb
-        .wait_status(Duration::from_secs(20), all_up)
+        .wait_status(Duration::from_secs(20), all_running)
         .expect("every process runs");
     // SIGKILL the estimator: a new one runs within a second
     let old = pid_of(&s, "estimator[0]").unwrap();
@@ -377,11 +360,7 @@ fn ctrl_c_stops_everything_and_leaves_nothing_behind() {
         .unwrap();
     let pgid = child.id();
     let s = sb
-        .wait_status(Duration::from_secs(20), |s| {
-            s.processes
-                .iter()
-                .all(|p| p.state == ProcState::Running && p.cycle.is_some())
-        })
+        .wait_status(Duration::from_secs(20), all_running)
         .expect("the deployment runs");
     let pids: Vec<u32> = s.processes.iter().map(|p| p.pid).collect();
     // SAFETY: SIGINT to the process group of the child we started
