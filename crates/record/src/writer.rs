@@ -32,19 +32,7 @@ impl LogWriter<BufWriter<File>> {
     /// Creates a new log file at `path` and writes its preamble and header.
     /// Refuses ([`RecordError::Exists`]) if the file exists.
     pub fn create(path: &Path, header: &LogHeader) -> Result<Self, RecordError> {
-        let file = OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(path)
-            .map_err(|source| {
-                if source.kind() == std::io::ErrorKind::AlreadyExists {
-                    RecordError::Exists {
-                        path: path.display().to_string(),
-                    }
-                } else {
-                    io_err(path, source)
-                }
-            })?;
+        let file = create_new(path)?;
         Self::start(path, file, header)
     }
 
@@ -108,11 +96,15 @@ impl LogWriter<BufWriter<File>> {
 /// starting there now). The run's logger then writes into it
 /// ([`LogWriter::create_or_fill`]).
 pub fn reserve(path: &Path) -> Result<(), RecordError> {
+    create_new(path).map(drop)
+}
+
+/// Creates the file at `path`, refusing ([`RecordError::Exists`]) one that exists.
+fn create_new(path: &Path) -> Result<File, RecordError> {
     OpenOptions::new()
         .write(true)
         .create_new(true)
         .open(path)
-        .map(drop)
         .map_err(|source| {
             if source.kind() == std::io::ErrorKind::AlreadyExists {
                 RecordError::Exists {

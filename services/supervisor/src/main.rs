@@ -80,6 +80,29 @@ impl Proc {
         self.child.as_ref().map_or(0, Child::id)
     }
 
+    /// Why a live process counts as hung, if it does: silent past its heartbeat
+    /// deadline, or not ready within its start-up timeout.
+    fn overdue(&self) -> Option<String> {
+        let policy = self.budget.policy();
+        let silent = self.beat.map_or(self.started, |b| b.at).elapsed();
+        match self.state {
+            ProcState::Running if silent > Duration::from_millis(policy.heartbeat_deadline_ms) => {
+                Some(format!(
+                    "hung: no heartbeat for {} ms (heartbeat_deadline_ms = {})",
+                    silent.as_millis(),
+                    policy.heartbeat_deadline_ms
+                ))
+            }
+            ProcState::Starting if silent > Duration::from_millis(policy.startup_timeout_ms) => {
+                Some(format!(
+                    "hung: not ready within {} ms (startup_timeout_ms)",
+                    policy.startup_timeout_ms
+                ))
+            }
+            _ => None,
+        }
+    }
+
     fn alive(&mut self) -> bool {
         self.child
             .as_mut()
@@ -204,7 +227,6 @@ fn start_wave(
                 continue;
             }
             ready = false;
-            let timeout = Duration::from_millis(p.budget.policy().startup_timeout_ms);
             if let Some(Ok(Some(status))) = p.child.as_mut().map(|c| c.try_wait()) {
                 let why = format!(
                     "supervisor: {} exited during start-up ({status})",
@@ -212,13 +234,8 @@ fn start_wave(
                 );
                 return Err((i, Fatal(why)));
             }
-            if p.started.elapsed() > timeout {
-                let why = format!(
-                    "supervisor: {} sent no heartbeat within {} ms of starting (startup_timeout_ms)",
-                    p.label(),
-                    timeout.as_millis()
-                );
-                return Err((i, Fatal(why)));
+            if let Some(why) = p.overdue() {
+                return Err((i, Fatal(format!("supervisor: {} {why}", p.label()))));
             }
         }
         if ready {
@@ -524,41 +541,14 @@ fn run() -> Result<(), Fatal> {
                 }
                 ProcState::Starting | ProcState::Running => {}
             }
-            let policy = *p.budget.policy();
             let exit = p.child.as_mut().and_then(|c| c.try_wait().ok().flatten());
-            let (failed, why) = match exit {
-                Some(status) => (!status.success(), format!("exited ({status})")),
-                None => {
-                    let silent = p.beat.map_or(p.started, |b| b.at).elapsed();
-                    match p.state {
-                        ProcState::Running
-                            if silent > Duration::from_millis(policy.heartbeat_deadline_ms) =>
-                        {
-                            kill(p);
-                            (
-                                true,
-                                format!(
-                                    "hung: no heartbeat for {} ms (heartbeat_deadline_ms = {}); killed",
-                                    silent.as_millis(),
-                                    policy.heartbeat_deadline_ms
-                                ),
-                            )
-                        }
-                        ProcState::Starting
-                            if silent > Duration::from_millis(policy.startup_timeout_ms) =>
-                        {
-                            kill(p);
-                            (
-                                true,
-                                format!(
-                                    "not ready within {} ms (startup_timeout_ms); killed",
-                                    policy.startup_timeout_ms
-                                ),
-                            )
-                        }
-                        _ => continue,
-                    }
+            let (failed, why) = match (exit, p.overdue()) {
+                (Some(status), _) => (!status.success(), format!("exited ({status})")),
+                (None, Some(why)) => {
+                    kill(p);
+                    (true, format!("{why}; killed"))
                 }
+                (None, None) => continue,
             };
             // a logger whose disk is full ends the run: a restart would find it full
             if p.kind == ServiceKind::Logger

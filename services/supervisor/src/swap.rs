@@ -169,21 +169,8 @@ impl Swap {
         if let Some(st) = p.child.as_mut().and_then(|c| c.try_wait().ok().flatten()) {
             return Some(format!("exited ({st}) before it took over"));
         }
-        let policy = p.budget.policy();
-        let silent = p.beat.map_or(p.started, |b| b.at).elapsed();
-        let limit = match p.state {
-            ProcState::Starting => policy.startup_timeout_ms,
-            _ => policy.heartbeat_deadline_ms,
-        };
-        if silent > Duration::from_millis(limit) {
-            return Some(format!(
-                "hung: no heartbeat for {} ms ({} = {limit})",
-                silent.as_millis(),
-                match p.state {
-                    ProcState::Starting => "startup_timeout_ms",
-                    _ => "heartbeat_deadline_ms",
-                }
-            ));
+        if let Some(why) = p.overdue() {
+            return Some(why);
         }
         if self.since.elapsed() > DEADLINE {
             return Some(format!(

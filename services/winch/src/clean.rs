@@ -23,18 +23,25 @@ pub struct CleanArgs {
 /// its last `status` names) and removes its namespace (`prefix`, `root`); returns
 /// the one line that says so.
 pub fn reap(status: Option<&Status>, prefix: &str, root: &Path, sig: i32) -> String {
-    let pids: Vec<u32> = status
-        .iter()
-        .flat_map(|s| s.processes.iter().map(|p| p.pid))
-        .filter(|&p| p != 0)
-        .collect();
-    let (stopped, killed) = stop_all(&pids);
-    let shm = clean_namespace(prefix, root);
+    let (stopped, killed, shm) = stop_and_clean(status, prefix, root);
     format!(
         "the supervisor died ({}); {stopped} of its processes stopped on their own, {killed} were killed after {} s; {shm}",
         runtime::signals::name(sig),
         GRACE.as_secs()
     )
+}
+
+/// Stops the processes a run's last `status` names (its supervisor too) and cleans
+/// its namespace: how many stopped on their own, how many were killed, and what
+/// was removed.
+fn stop_and_clean(status: Option<&Status>, prefix: &str, root: &Path) -> (usize, usize, String) {
+    let pids: Vec<u32> = status
+        .iter()
+        .flat_map(|s| s.processes.iter().map(|p| p.pid).chain([s.supervisor_pid]))
+        .filter(|&p| p != 0)
+        .collect();
+    let (stopped, killed) = stop_all(&pids);
+    (stopped, killed, clean_namespace(prefix, root))
 }
 
 /// Waits for `pids` to exit, then kills the process groups of the rest; returns how
@@ -183,14 +190,7 @@ fn clean_stale(dry_run: bool) -> Vec<String> {
             ));
             continue;
         }
-        let mut pids: Vec<u32> = status
-            .iter()
-            .flat_map(|st| st.processes.iter().map(|p| p.pid))
-            .collect();
-        pids.extend(status.iter().map(|st| st.supervisor_pid));
-        pids.retain(|&p| p != 0);
-        let (stopped, killed) = stop_all(&pids);
-        let shm = clean_namespace(&prefix, &root);
+        let (stopped, killed, shm) = stop_and_clean(status.as_ref(), &prefix, &root);
         if let Some(d) = &s.run_dir {
             let _ = std::fs::remove_dir_all(d);
         }

@@ -359,11 +359,7 @@ fn replay(
                 .filter(|&f| f != msgs::NO_STAMP)
                 .fold(k, u64::max);
             let from_f = sent_f.map_or(0, |x| x + 1);
-            let to_send = match from_f <= last_f {
-                true => s.forces.range(from_f..=last_f),
-                false => s.forces.range(0..0),
-            };
-            for (&kf, m) in to_send {
+            for (&kf, m) in s.forces.range(from_f..).take_while(|(&kf, _)| kf <= last_f) {
                 force_pub.send(m)?;
                 sent_f = Some(kf);
             }
